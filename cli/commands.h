@@ -1,0 +1,18 @@
+// One function per beamcal command; each returns the process exit status.
+#ifndef BEAMCAL_CLI_COMMANDS_H_
+#define BEAMCAL_CLI_COMMANDS_H_
+
+#include <string>
+
+#include "core/status.h"
+
+namespace beamcal::cli {
+
+int RunValidate();
+
+// Prints "beamcal: <message>" on stderr and returns the status' exit code.
+int Fail(const Status& status);
+
+}  // namespace beamcal::cli
+
+#endif  // BEAMCAL_CLI_COMMANDS_H_

@@ -1,0 +1,22 @@
+// The flags of every beamcal command, defined once (cli/flags.cc).
+#ifndef BEAMCAL_CLI_FLAGS_H_
+#define BEAMCAL_CLI_FLAGS_H_
+
+#include "gflags/gflags.h"
+
+DECLARE_string(session);
+DECLARE_string(out);
+DECLARE_string(method);
+DECLARE_string(loss);
+DECLARE_bool(allow_partial);
+DECLARE_bool(estimate_radius);
+DECLARE_int32(threads);
+DECLARE_string(scenario);
+DECLARE_string(plan);
+DECLARE_uint64(seed);
+DECLARE_double(sigma_edge);
+DECLARE_double(target_mm);
+DECLARE_int32(trials);
+DECLARE_bool(plots);
+
+#endif  // BEAMCAL_CLI_FLAGS_H_

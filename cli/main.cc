@@ -1,0 +1,62 @@
+// The beamcal program: `beamcal COMMAND --flag=value ...` (FORMAT.md).
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <string>
+
+#include "cli/command_line.h"
+#include "cli/commands.h"
+#include "cli/flags.h"
+#include "glog/logging.h"
+
+namespace beamcal::cli {
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"validate",
+       "Reads and checks a session; prints what it holds, the motions it contains and which "
+       "unknowns they determine.",
+       {"session"},
+       RunValidate},
+  };
+  return commands;
+}
+
+int Fail(const Status& status) {
+  std::cerr << "beamcal: " << status.message() << "\n";
+  return status.exit_code();
+}
+
+}  // namespace beamcal::cli
+
+int main(int argc, char** argv) {
+  using namespace beamcal::cli;
+  google::InitGoogleLogging(argv[0]);
+  FLAGS_logtostderr = true;
+  FLAGS_minloglevel = google::GLOG_WARNING;
+
+  if (argc < 2) {
+    std::cerr << ProgramHelp();
+    return 2;
+  }
+  if (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") ||
+      !std::strcmp(argv[1], "help")) {
+    std::cout << ProgramHelp();
+    return 0;
+  }
+  const std::string name = argv[1];
+  for (const Command& command : Commands()) {
+    if (name != command.name) continue;
+    bool help = false;
+    const beamcal::Status status = ParseFlags(command, argc, argv, 2, &help);
+    if (!status.ok()) return Fail(status);
+    if (help) {
+      std::cout << CommandHelp(command);
+      return 0;
+    }
+    if (FLAGS_v > 0) FLAGS_minloglevel = google::GLOG_INFO;
+    return command.run();
+  }
+  std::cerr << "beamcal: unknown command \"" << name << "\"\n\n" << ProgramHelp();
+  return 2;
+}

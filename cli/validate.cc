@@ -1,0 +1,75 @@
+// beamcal validate --session=FILE
+#include <iostream>
+#include <sstream>
+
+#include "cli/commands.h"
+#include "cli/flags.h"
+#include "cli/format_util.h"
+#include "core/session_io.h"
+#include "estimator/motion_analysis.h"
+
+namespace beamcal::cli {
+namespace {
+
+std::string Describe(const std::string& path, const Session& s, const MotionSummary& motions) {
+  std::ostringstream out;
+  int located = 0, edges = 0;
+  for (const Observation& o : s.observations) {
+    located += o.tcp_in_sensor.has_value();
+    edges += static_cast<int>(o.edges.size());
+  }
+  out << "session " << path << ": valid\n";
+  out << "  sensor: " << s.sensor.beams_deg.size() << " beams at";
+  for (double b : s.sensor.beams_deg) out << " " << Fixed(b, 1);
+  out << " deg, width " << Fixed(s.sensor.beam_width, 3) << " mm, sensing diameter "
+      << Fixed(s.sensor.sensing_diameter, 1) << " mm";
+  if (auto sigma = s.sensor.TcpSigma()) out << ", sigma_tcp " << Vec3(*sigma, 4) << " mm";
+  if (s.sensor.sigma_edge) out << ", sigma_edge " << Fixed(*s.sensor.sigma_edge, 4) << " mm";
+  out << "\n  tools:";
+  for (const Tool& t : s.tools) {
+    out << " " << t.name << " (radius " << Fixed(t.radius, 3) << " mm, ";
+    out << (t.offset ? "reference offset " + Vec3(*t.offset, 3) : std::string("offset unknown")) << ")";
+  }
+  out << "\n";
+  if (s.priors.sensor_height)
+    out << "  priors: sensor_height " << Fixed(s.priors.sensor_height->value, 3) << " +- "
+        << Fixed(s.priors.sensor_height->sigma, 3) << " mm\n";
+  out << "  observations: " << s.observations.size() << " (" << located << " located TCPs, "
+      << edges << " edges)" << (s.truth ? "; has truth" : "") << "\n";
+  out << "motions (from the flange poses):\n";
+  for (const ToolMotions& m : motions.tools) {
+    out << "  " << m.tool << ": " << m.observations.size() << " observations at "
+        << m.orientation_groups.size() << " flange orientation(s)\n";
+    out << "    pure translations: " << m.translations.size() << "\n";
+    for (const Translation& t : m.translations) {
+      out << "      " << s.observations[t.from].id << " -> " << s.observations[t.to].id << ": "
+          << Vec3(t.flange_move_in_base, 3) << " mm in {B}\n";
+    }
+    out << "    arcs: " << m.arcs.size() << "\n";
+    for (const Arc& a : m.arcs) {
+      out << "      " << a.observations.size() << " observations about "
+          << (a.vertical ? "the vertical " : "") << "axis " << Vec3(a.axis_in_base, 4)
+          << " through flange position " << Vec3(a.flange_position, 3) << ", span "
+          << Fixed(a.span_deg, 2) << " deg\n";
+    }
+    out << "    rotation axes: " << m.rotation_axes.size() << "\n";
+    for (size_t k = 0; k < m.rotation_axes.size(); ++k) {
+      out << "      " << Vec3(m.rotation_axes[k], 4) << " in {B}, up to "
+          << Fixed(m.rotation_angles_deg[k], 2) << " deg\n";
+    }
+  }
+  return out.str();
+}
+
+}  // namespace
+
+int RunValidate() {
+  if (FLAGS_session.empty()) return Fail(Status::InvalidInput("validate needs --session=FILE"));
+  StatusOr<Session> session = ReadSessionFile(FLAGS_session);
+  if (!session.ok()) return Fail(session.status());
+  const MotionSummary motions = AnalyzeMotions(*session);
+  std::cout << Describe(FLAGS_session, *session, motions);
+  return 0;
+}
+
+}  // namespace beamcal::cli

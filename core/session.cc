@@ -1,0 +1,20 @@
+#include "core/session.h"
+
+namespace beamcal {
+
+void AddTruthError(const Session& session, CalibrationResult* result) {
+  if (!session.truth) return;
+  const Truth& truth = *session.truth;
+  TruthError error;
+  for (const ToolResult& tool : result->tools) {
+    if (const Eigen::Vector3d* t = truth.Tool(tool.name))
+      error.tool_offset_mm.emplace_back(tool.name, tool.offset - *t);
+  }
+  error.sensor_p_mm =
+      (result->base_from_sensor.translation - truth.base_from_sensor.translation).norm();
+  error.sensor_rot_deg =
+      RotationErrorDeg(result->base_from_sensor.rotation, truth.base_from_sensor.rotation);
+  result->truth_error = error;
+}
+
+}  // namespace beamcal

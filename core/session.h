@@ -1,0 +1,182 @@
+// What one calibration run recorded (FORMAT.md, beamcal-session v1) and what
+// an estimator returns (beamcal-result v1). Plain data; reading and writing is
+// in session_io.h.
+#ifndef BEAMCAL_CORE_SESSION_H_
+#define BEAMCAL_CORE_SESSION_H_
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/geometry.h"
+
+namespace beamcal {
+
+struct AxisRange {
+  double min = 0.0;
+  double max = 0.0;
+  bool Contains(double v) const { return v >= min && v <= max; }
+};
+
+// Axis limits of the sensor (mm, and degrees for theta).
+struct Travel {
+  AxisRange x{-52.5, 52.5};
+  AxisRange y{-52.5, 52.5};
+  AxisRange z{0.0, 150.0};
+  AxisRange theta_deg{-360.0, 360.0};
+
+  bool Contains(const SensorAxes& q) const {
+    return x.Contains(q.x) && y.Contains(q.y) && z.Contains(q.z) &&
+           theta_deg.Contains(q.theta_deg);
+  }
+};
+
+struct SensorSpec {
+  // Direction of each beam in {R}'s xy-plane, from x_R; all pass through R's origin.
+  std::vector<double> beams_deg{45.0, 135.0};
+  double beam_width = 0.0;
+  double sensing_diameter = 210.0;
+  Travel travel;
+  // 1-sigma of each located TCP coordinate, mm. sigma_tcp_xyz (an optional
+  // extension of FORMAT.md) gives one value per axis of {S} and wins over it.
+  std::optional<double> sigma_tcp;
+  std::optional<Eigen::Vector3d> sigma_tcp_xyz;
+  // 1-sigma of one edge position along its scan, mm.
+  std::optional<double> sigma_edge;
+
+  // Per-axis sigma of a located TCP, if the session gives one.
+  std::optional<Eigen::Vector3d> TcpSigma() const {
+    if (sigma_tcp_xyz) return sigma_tcp_xyz;
+    if (sigma_tcp) return Eigen::Vector3d::Constant(*sigma_tcp);
+    return std::nullopt;
+  }
+  // Radius of the central circle the TCP must stay in: that circle's
+  // diameter is half the sensing diameter (52.5 mm for 210 mm).
+  double CentralCircleRadius() const { return sensing_diameter / 4.0; }
+};
+
+// A ball-nosed pin: sphere of `radius` centred on the TCP, shank of the same
+// radius. A tool with an offset is a reference tool of known TCP in {F}.
+struct Tool {
+  std::string name;
+  double radius = 0.0;
+  std::optional<Eigen::Vector3d> offset;
+};
+
+struct HeightPrior {
+  double value = 0.0;  // p_S^B z, mm.
+  double sigma = 0.0;
+};
+
+struct Priors {
+  std::optional<HeightPrior> sensor_height;
+};
+
+// The axis an edge was recorded on (optional `scan` field, an extension of
+// FORMAT.md). Known, it lets an estimator whiten an edge along its scan.
+enum class ScanAxis { kUnknown, kX, kY, kZ, kTheta };
+const char* ScanAxisName(ScanAxis axis);  // "x", "y", "z", "theta", "".
+
+// A beam state change: at sensor axes `axes`, beam `beam` became blocked
+// (true) or clear (false).
+struct Edge {
+  int beam = 0;
+  bool blocked = false;
+  SensorAxes axes;
+  ScanAxis scan = ScanAxis::kUnknown;
+};
+
+// One TCP location.
+struct Observation {
+  std::string id;
+  std::string tool;   // Filled in by the reader when the session has one tool.
+  std::string stage;  // Free label; estimators never rely on it.
+  Pose base_from_flange;
+  std::optional<SensorAxes> axes;
+  std::optional<Eigen::Vector3d> tcp_in_sensor;
+  std::vector<Edge> edges;
+};
+
+struct Truth {
+  Pose base_from_sensor;
+  std::vector<std::pair<std::string, Eigen::Vector3d>> tcp_in_flange;  // By tool.
+
+  const Eigen::Vector3d* Tool(const std::string& name) const {
+    for (const auto& [n, t] : tcp_in_flange)
+      if (n == name) return &t;
+    return nullptr;
+  }
+};
+
+struct Session {
+  SensorSpec sensor;
+  std::vector<Tool> tools;  // In file order.
+  Priors priors;
+  std::vector<Observation> observations;
+  std::optional<Truth> truth;
+
+  const beamcal::Tool* FindTool(const std::string& name) const {
+    for (const auto& t : tools)
+      if (t.name == name) return &t;
+    return nullptr;
+  }
+};
+
+// ---------------------------------------------------------------------------
+// Result file (beamcal-result v1).
+
+struct ToolResult {
+  std::string name;
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // t, TCP in {F}.
+  // 1-sigma per component; nullopt where the data do not determine it.
+  std::optional<double> sigma[3];
+  bool reference = false;  // Known offset, held constant.
+  std::optional<double> radius;        // Estimated ball radius, if estimated.
+  std::optional<double> radius_sigma;
+};
+
+struct ResidualSummary {
+  int count = 0;        // Scalar residual components used.
+  double rms = 0.0;     // mm.
+  double max = 0.0;     // mm.
+  std::vector<std::string> outliers;  // Observation ids.
+};
+
+struct TruthError {
+  std::vector<std::pair<std::string, Eigen::Vector3d>> tool_offset_mm;
+  double sensor_p_mm = 0.0;
+  double sensor_rot_deg = 0.0;
+};
+
+struct CalibrationResult {
+  std::string method;
+  Pose base_from_sensor;
+  std::optional<double> sensor_p_sigma[3];      // mm.
+  std::optional<double> sensor_rot_sigma_deg[3];  // About x, y, z of {B}.
+  std::vector<ToolResult> tools;
+  // Covariance in mm and radians, in the order of `covariance_labels`
+  // (rot_x, rot_y, rot_z, p_x, p_y, p_z, <tool>.x, ...). Entries of
+  // undetermined parameters are not meaningful: `determined` says which.
+  std::vector<std::string> covariance_labels;
+  Eigen::MatrixXd covariance;
+  std::vector<bool> determined;
+  ResidualSummary residuals;
+  int rank = 0;
+  std::vector<std::string> unobservable;
+  int iterations = 0;
+  std::string termination;
+  double time_ms = 0.0;
+  std::optional<TruthError> truth_error;
+  // Free-form notes of the method (e.g. which height source a closed form
+  // used); written under "notes".
+  std::vector<std::pair<std::string, std::string>> notes;
+};
+
+// Fills result.truth_error from the session's truth, if it has one.
+void AddTruthError(const Session& session, CalibrationResult* result);
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_CORE_SESSION_H_
