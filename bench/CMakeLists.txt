@@ -1,1 +1,15 @@
-# bench: see DESIGN.md
+# Micro-benchmarks: one Google Benchmark program built from bench/micro/*_benchmark.cc.
+if(BEAMCAL_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  file(GLOB micro_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/micro/*_benchmark.cc)
+  if(micro_sources)
+    add_executable(beamcal_micro_benchmarks ${micro_sources})
+    target_link_libraries(beamcal_micro_benchmarks PRIVATE benchmark::benchmark
+                          benchmark::benchmark_main beamcal_warnings)
+    foreach(lib core residuals estimator sim motions bench)
+      if(TARGET beamcal_${lib})
+        target_link_libraries(beamcal_micro_benchmarks PRIVATE beamcal::${lib})
+      endif()
+    endforeach()
+  endif()
+endif()

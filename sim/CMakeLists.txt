@@ -1,1 +1,3 @@
-# sim: see DESIGN.md
+beamcal_add_library(sim
+  SOURCES scenario.cc
+  DEPS beamcal::core)
