@@ -7,6 +7,7 @@ namespace beamcal::cli {
 
 std::string Fixed(double v, int digits) {
   if (!std::isfinite(v)) return "-";
+  if (std::abs(v) < 0.5 * std::pow(10.0, -digits)) v = 0.0;  // No "-0.000".
   char buf[64];
   std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
   return buf;

@@ -25,6 +25,13 @@ std::string FormatNumber(double v) {
   return s.str();
 }
 
+// A norm near 1 needs enough digits to show how far it is from 1.
+std::string FormatNorm(double norm) {
+  std::ostringstream s;
+  s << std::setprecision(std::abs(norm - 1.0) >= 1e-3 ? 3 : 10) << norm;
+  return s.str();
+}
+
 std::string Join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
 }
@@ -130,7 +137,7 @@ Status ReadPose(const Json& v, const std::string& path, const Context& ctx, Pose
     BEAMCAL_RETURN_IF_ERROR(Numbers(*q, 4, Join(path, "q_wxyz"), ctx, w));
     const double norm = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3]);
     if (std::abs(norm - 1.0) > kQuaternionNormTolerance)
-      return ctx.Error(Join(path, "q_wxyz"), "norm " + FormatNumber(norm) + " is not 1");
+      return ctx.Error(Join(path, "q_wxyz"), "norm " + FormatNorm(norm) + " is not 1");
     pose->rotation = Eigen::Quaterniond(w[0], w[1], w[2], w[3]);
   } else {
     Eigen::Vector3d a;
@@ -394,11 +401,19 @@ std::string LineColumn(const std::string& text, size_t byte) {
   return std::to_string(line) + ":" + std::to_string(column);
 }
 
-// nlohmann's what() starts "[json.exception.parse_error.101] parse error at
-// line 1, column 2: "; keep what follows.
+// nlohmann's what() reads "[json.exception.parse_error.101] parse error at
+// line 1, column 2: syntax error ..." or "[json.exception.out_of_range.406]
+// number overflow parsing '1e999'"; keep the part a user needs.
 std::string ParseErrorText(const std::string& what) {
-  const size_t colon = what.find(": ");
-  std::string text = colon == std::string::npos ? what : what.substr(colon + 2);
+  std::string text = what;
+  if (!text.empty() && text[0] == '[') {
+    const size_t end = text.find("] ");
+    if (end != std::string::npos) text = text.substr(end + 2);
+  }
+  if (text.rfind("parse error", 0) == 0) {
+    const size_t colon = text.find(": ");
+    if (colon != std::string::npos) text = text.substr(colon + 2);
+  }
   // Control bytes from the input must not reach the terminal.
   for (char& c : text)
     if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '?';
@@ -424,6 +439,17 @@ StatusOr<Json> ParseJson(const std::string& text, const std::string& name,
   } catch (const Json::parse_error& e) {
     return Status::InvalidInput(name + ":" + LineColumn(text, e.byte == 0 ? 0 : e.byte - 1) +
                                 ": malformed JSON: " + ParseErrorText(e.what()));
+  } catch (const Json::out_of_range& e) {
+    // A number too large for a double: nlohmann names the literal but not
+    // where it is; find it.
+    const std::string what = e.what();
+    std::string where;
+    const size_t open = what.find('\''), close = what.rfind('\'');
+    if (open != std::string::npos && close > open) {
+      const size_t at = text.find(what.substr(open + 1, close - open - 1));
+      if (at != std::string::npos) where = ":" + LineColumn(text, at);
+    }
+    return Status::InvalidInput(name + where + ": malformed JSON: " + ParseErrorText(what));
   } catch (const Json::exception& e) {
     return Status::InvalidInput(name + ": malformed JSON: " + ParseErrorText(e.what()));
   }
@@ -798,11 +824,9 @@ StatusOr<CalibrationResult> ParseResult(const std::string& text, const std::stri
     const std::string row_path = Index("covariance.matrix", i);
     if (!row.is_array() || row.size() != n)
       return ctx.Error(row_path, "expected " + std::to_string(n) + " entries");
+    r.determined[i] = !row[i].is_null();
     for (size_t j = 0; j < n; ++j) {
-      if (row[j].is_null()) {
-        r.determined[i] = false;
-        continue;
-      }
+      if (row[j].is_null()) continue;
       BEAMCAL_RETURN_IF_ERROR(Number(row[j], Index(row_path, j), ctx, &r.covariance(i, j)));
     }
   }

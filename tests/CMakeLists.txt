@@ -8,10 +8,13 @@ foreach(source ${test_sources})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE beamcal_test_support GTest::gtest GTest::gtest_main
                         beamcal_warnings)
-  gtest_discover_tests(${name}
-    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-    PROPERTIES ENVIRONMENT "BEAMCAL_BIN=$<TARGET_FILE:beamcal>;BEAMCAL_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data"
-    DISCOVERY_TIMEOUT 60)
+  # Test programs find the data and the beamcal program without environment,
+  # so they also run outside ctest.
+  target_compile_definitions(${name} PRIVATE
+    BEAMCAL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    BEAMCAL_BIN_PATH="$<TARGET_FILE:beamcal>")
+  add_dependencies(${name} beamcal)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
 
 add_library(beamcal_test_support INTERFACE)

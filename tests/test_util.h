@@ -2,6 +2,8 @@
 #ifndef BEAMCAL_TESTS_TEST_UTIL_H_
 #define BEAMCAL_TESTS_TEST_UTIL_H_
 
+#include <unistd.h>
+
 #include <cstdlib>
 #include <random>
 #include <string>
@@ -38,11 +40,60 @@ MATCHER_P2(VectorNear, expected, tol, "") {
   return err <= tol;
 }
 
-inline std::string TestDataDir() {
-  const char* dir = std::getenv("BEAMCAL_TEST_DATA");
-  return dir ? dir : "tests/data";
-}
+inline std::string TestDataDir() { return BEAMCAL_TEST_DATA_DIR; }
 
 }  // namespace beamcal
 
 #endif  // BEAMCAL_TESTS_TEST_UTIL_H_
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+namespace beamcal {
+
+struct CommandOutput {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+inline std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Runs the beamcal program with `args` (already shell-quoted where needed);
+// captures stdout and stderr separately.
+inline CommandOutput RunBeamcal(const std::string& args) {
+  const char* bin = BEAMCAL_BIN_PATH;
+  CommandOutput r;
+  char out_path[] = "/tmp/beamcal_test_outXXXXXX";
+  char err_path[] = "/tmp/beamcal_test_errXXXXXX";
+  const int out_fd = mkstemp(out_path);
+  const int err_fd = mkstemp(err_path);
+  close(out_fd);
+  close(err_fd);
+  const std::string command =
+      std::string(bin) + " " + args + " >" + out_path + " 2>" + err_path;
+  const int status = std::system(command.c_str());
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = ReadAll(out_path);
+  r.err = ReadAll(err_path);
+  std::remove(out_path);
+  std::remove(err_path);
+  return r;
+}
+
+// A fresh empty folder under /tmp, removed by the caller.
+inline std::string MakeTempDir() {
+  char path[] = "/tmp/beamcal_testXXXXXX";
+  return mkdtemp(path);
+}
+
+}  // namespace beamcal
