@@ -1,3 +1,10 @@
 beamcal_add_library(estimator
-  SOURCES motion_analysis.cc
-  DEPS beamcal::core Ceres::ceres)
+  SOURCES
+    calibration_problem.cc
+    covariance.cc
+    edge_points.cc
+    joint_estimator.cc
+    linear_initializer.cc
+    motion_analysis.cc
+    observability.cc
+  DEPS beamcal::core beamcal::residuals Ceres::ceres)

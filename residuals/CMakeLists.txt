@@ -1,1 +1,3 @@
-# residuals: see DESIGN.md
+beamcal_add_library(residuals
+  SOURCES residuals.cc
+  DEPS beamcal::core Ceres::ceres)

@@ -44,7 +44,6 @@ inline std::string TestDataDir() { return BEAMCAL_TEST_DATA_DIR; }
 
 }  // namespace beamcal
 
-#endif  // BEAMCAL_TESTS_TEST_UTIL_H_
 
 #include <sys/wait.h>
 
@@ -97,3 +96,5 @@ inline std::string MakeTempDir() {
 }
 
 }  // namespace beamcal
+
+#endif  // BEAMCAL_TESTS_TEST_UTIL_H_

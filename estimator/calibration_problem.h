@@ -1,0 +1,134 @@
+// The joint least-squares problem of a session: parameter blocks, residual
+// blocks, and the whitened Jacobian. The joint estimate, its covariance and
+// the Cramer-Rao bound are all computed through this one class.
+#ifndef BEAMCAL_ESTIMATOR_CALIBRATION_PROBLEM_H_
+#define BEAMCAL_ESTIMATOR_CALIBRATION_PROBLEM_H_
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "ceres/ceres.h"
+#include "core/geometry.h"
+#include "core/session.h"
+#include "core/status.h"
+
+namespace beamcal {
+
+// The unknowns: H_S^B and, per session tool (in session order), the offset and
+// the ball radius. Reference tools keep their given offset.
+struct CalibrationParameters {
+  Pose base_from_sensor;
+  std::vector<Eigen::Vector3d> tcp_in_flange;
+  std::vector<double> radius;
+
+  // Every tool at the session's values: reference offsets, zero otherwise.
+  static CalibrationParameters FromSession(const Session& session);
+};
+
+// Which measurement an observation contributes.
+enum class MeasurementKind {
+  kPoints,  // The located TCP where there is one, else the edges.
+  kEdges,   // The raw edges where there are any, else the located TCP.
+};
+
+enum class LossType { kNone, kHuber, kCauchy };
+
+struct ProblemOptions {
+  MeasurementKind measurements = MeasurementKind::kPoints;
+  LossType loss = LossType::kNone;
+  // Scale of the robust loss, in units of the whitened residual (sigma).
+  double loss_scale = 2.0;
+  // Estimate each (non-reference) tool's ball radius from the edges.
+  bool estimate_radius = false;
+  // Noise of a located TCP per axis of {S} and of an edge position, mm.
+  Eigen::Vector3d sigma_tcp = Eigen::Vector3d::Constant(0.01);
+  double sigma_edge = 0.01;
+  // Residual blocks left out (outliers): per observation, the point and each
+  // edge. Empty means none.
+  std::vector<bool> drop_point;
+  std::vector<std::vector<bool>> drop_edge;
+  // Optional gauge prior (GaugePriorError) holding the estimated blocks at
+  // `gauge_anchor` along the columns of `gauge_directions` (tangent
+  // coordinates, rows as CalibrationProblem::labels()). Not a measurement:
+  // left out of blocks(), BlockResiduals() and Information().
+  Eigen::MatrixXd gauge_directions;
+  std::optional<CalibrationParameters> gauge_anchor;
+
+  bool Check() const;
+};
+
+class CalibrationProblem {
+ public:
+  // One residual block and what it measures.
+  struct Block {
+    ceres::ResidualBlockId id = nullptr;
+    int observation = 0;
+    int edge = -1;  // -1 for a located TCP.
+    int size = 0;   // 3 for a point, 1 for an edge or a prior.
+    double sigma_mm = 0.0;  // For edges and priors; points use sigma_tcp.
+    bool prior = false;
+  };
+
+  CalibrationProblem(const Session& session, const CalibrationParameters& initial,
+                     const ProblemOptions& options);
+
+  ceres::Problem& problem() { return *problem_; }
+  const std::vector<Block>& blocks() const { return blocks_; }
+  CalibrationParameters Parameters() const;
+
+  // The estimated parameter blocks in covariance order: rotation, position,
+  // then per unknown tool its offset, then per estimated radius the radius.
+  const std::vector<double*>& estimated_blocks() const { return estimated_blocks_; }
+  // Tangent sizes of estimated_blocks() and their labels (one per tangent
+  // coordinate): rot_x, rot_y, rot_z, p_x, p_y, p_z, <tool>.x, ..., <tool>.radius.
+  const std::vector<int>& tangent_sizes() const { return tangent_sizes_; }
+  const std::vector<std::string>& labels() const { return labels_; }
+  int num_tangent() const { return static_cast<int>(labels_.size()); }
+  // Session tool index of each tool offset / radius block.
+  const std::vector<int>& offset_tools() const { return offset_tools_; }
+  const std::vector<int>& radius_tools() const { return radius_tools_; }
+
+  // Whitened residuals of each block without the loss, in blocks() order.
+  std::vector<Eigen::VectorXd> BlockResiduals();
+  // J^T J of the whitened residuals without the loss, in the tangent space of
+  // estimated_blocks() (rotation tangent = half the rotation angle, as
+  // ceres::EigenQuaternionManifold). Also returns the number of residuals.
+  Eigen::MatrixXd Information(int* num_residuals);
+
+  int num_observations_used() const { return num_observations_used_; }
+
+ private:
+  void AddGaugePrior(const ProblemOptions& options);
+
+  std::unique_ptr<ceres::Problem> problem_;
+  // Parameter storage (Ceres keeps pointers into it).
+  double rotation_[4];  // x, y, z, w.
+  double position_[3];
+  std::vector<std::array<double, 3>> offsets_;
+  std::vector<double> radii_;
+
+  std::vector<Block> blocks_;
+  std::vector<double*> estimated_blocks_;
+  std::vector<int> tangent_sizes_;
+  std::vector<std::string> labels_;
+  std::vector<int> offset_tools_;
+  std::vector<int> radius_tools_;
+  int num_observations_used_ = 0;
+};
+
+// J^T J of a Jacobian, accumulated row by row (it is tall and stays sparse).
+Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian);
+
+// The observations' measurement kinds as ProblemOptions would use them: true
+// where observation i contributes its edges.
+std::vector<bool> UsesEdges(const Session& session, MeasurementKind kind);
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_ESTIMATOR_CALIBRATION_PROBLEM_H_

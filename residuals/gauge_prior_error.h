@@ -1,0 +1,60 @@
+// Pins the unobservable directions of a partial estimate.
+#ifndef BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_
+#define BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "ceres/cost_function.h"
+
+namespace beamcal {
+
+// When the data leave directions N (columns, in the tangent coordinates of
+// the parameters) undetermined, the solver wanders along them. This prior
+// holds the parameters x at their anchor x0 along N only:
+//
+//   r = w N^T (x [-] x0),
+//
+// where [-] is the tangent difference: for the rotation quaternion
+// vec(q q0^-1) (= the EigenQuaternionManifold tangent to first order), for
+// every other block x - x0. Directions the data determine are untouched (to
+// first order: N is orthogonal to them in the information metric only, so the
+// weight is kept small against the data).
+//
+// Parameter blocks: the rotation quaternion (4, Eigen order x, y, z, w)
+// first, then the blocks of `sizes` (position, tool offsets, radii).
+class GaugePriorError {
+ public:
+  GaugePriorError(const Eigen::MatrixXd& null_space, const std::vector<std::vector<double>>& anchor,
+                  double weight)
+      : null_space_(null_space), anchor_(anchor), weight_(weight) {}
+
+  template <typename T>
+  bool operator()(T const* const* parameters, T* residuals) const {
+    Eigen::Matrix<T, Eigen::Dynamic, 1> delta(null_space_.rows());
+    const Eigen::Map<const Eigen::Quaternion<T>> q(parameters[0]);
+    const Eigen::Quaternion<T> q0{T(anchor_[0][3]), T(anchor_[0][0]), T(anchor_[0][1]), T(anchor_[0][2])};
+    delta.template head<3>() = (q * q0.conjugate()).vec();
+    int row = 3;
+    for (size_t b = 1; b < anchor_.size(); ++b)
+      for (size_t i = 0; i < anchor_[b].size(); ++i) delta(row++) = parameters[b][i] - T(anchor_[b][i]);
+    for (int k = 0; k < null_space_.cols(); ++k)
+      residuals[k] = T(weight_) * null_space_.col(k).cast<T>().dot(delta);
+    return true;
+  }
+
+  // anchor[b] holds the values of parameter block b (the quaternion first).
+  static ceres::CostFunction* Create(const Eigen::MatrixXd& null_space,
+                                     const std::vector<std::vector<double>>& anchor, double weight);
+
+ private:
+  const Eigen::MatrixXd null_space_;
+  const std::vector<std::vector<double>> anchor_;
+  const double weight_;
+};
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_

@@ -1,0 +1,66 @@
+// Residual of one located TCP.
+#ifndef BEAMCAL_RESIDUALS_POINT_ERROR_H_
+#define BEAMCAL_RESIDUALS_POINT_ERROR_H_
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "ceres/cost_function.h"
+
+namespace beamcal {
+
+// The located TCP m = tcp_S is the tool offset t carried through the flange
+// and the sensor poses (FORMAT.md's measurement model):
+//
+//   m = R^T (R_F t + p_F - p) + noise,    R = R_S^B, p = p_S^B,
+//
+// with (R_F, p_F) = H_F^B known from the robot. The residual is the
+// difference whitened by the per-axis sigma of a located coordinate:
+//
+//   r = diag(1 / sigma) (R^T (R_F t + p_F - p) - m).
+//
+// Parameters: sensor rotation as an Eigen quaternion (x, y, z, w; used with
+// ceres::EigenQuaternionManifold), sensor position p, tool offset t.
+class TcpPointError {
+ public:
+  TcpPointError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
+                const Eigen::Vector3d& tcp_in_sensor, const Eigen::Vector3d& sigma)
+      : flange_rotation_(flange_rotation),
+        flange_position_(flange_position),
+        tcp_in_sensor_(tcp_in_sensor),
+        inverse_sigma_(sigma.cwiseInverse()) {}
+
+  template <typename T>
+  bool operator()(const T* const sensor_rotation_ptr, const T* const sensor_position_ptr,
+                  const T* const tcp_in_flange_ptr, T* residuals_ptr) const {
+    Eigen::Map<const Eigen::Quaternion<T>> sensor_rotation(sensor_rotation_ptr);
+    Eigen::Map<const Eigen::Matrix<T, 3, 1>> sensor_position(sensor_position_ptr);
+    Eigen::Map<const Eigen::Matrix<T, 3, 1>> tcp_in_flange(tcp_in_flange_ptr);
+
+    const Eigen::Matrix<T, 3, 1> tcp_in_base =
+        flange_rotation_.cast<T>() * tcp_in_flange + flange_position_.cast<T>();
+    const Eigen::Matrix<T, 3, 1> predicted =
+        sensor_rotation.conjugate() * (tcp_in_base - sensor_position);
+
+    Eigen::Map<Eigen::Matrix<T, 3, 1>> residuals(residuals_ptr);
+    residuals = (predicted - tcp_in_sensor_.cast<T>()).cwiseProduct(inverse_sigma_.cast<T>());
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Quaterniond& flange_rotation,
+                                     const Eigen::Vector3d& flange_position,
+                                     const Eigen::Vector3d& tcp_in_sensor,
+                                     const Eigen::Vector3d& sigma);
+
+  EIGEN_MAKE_ALIGNED_OPERATOR_NEW
+
+ private:
+  const Eigen::Quaterniond flange_rotation_;
+  const Eigen::Vector3d flange_position_;
+  const Eigen::Vector3d tcp_in_sensor_;
+  const Eigen::Vector3d inverse_sigma_;
+};
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_RESIDUALS_POINT_ERROR_H_

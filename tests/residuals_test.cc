@@ -1,0 +1,170 @@
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "ceres/gradient_checker.h"
+#include "ceres/manifold.h"
+#include "residuals/edge_error.h"
+#include "residuals/point_error.h"
+#include "residuals/prior_error.h"
+#include "tests/test_util.h"
+
+namespace beamcal {
+namespace {
+
+// Parameter storage in the layout the functors expect.
+struct Params {
+  double q[4] = {0, 0, 0, 1};  // x, y, z, w.
+  double p[3] = {0, 0, 0};
+  double t[3] = {0, 0, 0};
+  double r[1] = {1.0};
+  void SetRotation(const Eigen::Quaterniond& rotation) { Eigen::Map<Eigen::Quaterniond>{q} = rotation; }
+};
+
+TEST(TcpPointErrorTest, ZeroAtTheTruthByHand) {
+  // Flange at (1, 2, 3) unrotated, tool 5 mm along z: TCP at (1, 2, 8) in {B}.
+  // Sensor rotated 90 deg about z at (10, 0, 0): c_S = Rz(-90) (-9, 2, 8) = (2, 9, 8).
+  Params x;
+  x.SetRotation(Eigen::Quaterniond(RotZ(kPi / 2)));
+  x.p[0] = 10.0;
+  x.t[2] = 5.0;
+  const TcpPointError exact(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1, 2, 3),
+                            Eigen::Vector3d(2, 9, 8), Eigen::Vector3d::Constant(0.01));
+  double r[3];
+  ASSERT_TRUE(exact(x.q, x.p, x.t, r));
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[1], 0.0, 1e-12);
+  EXPECT_NEAR(r[2], 0.0, 1e-12);
+}
+
+TEST(TcpPointErrorTest, WhitenedPerAxis) {
+  // Measured 1 mm low in y and 0.5 mm high in z, sigmas (0.01, 0.02, 0.05):
+  // residual (0, 1 / 0.02, -0.5 / 0.05).
+  Params x;
+  x.t[2] = 5.0;
+  const TcpPointError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                        Eigen::Vector3d(0, -1, 5.5), Eigen::Vector3d(0.01, 0.02, 0.05));
+  double r[3];
+  ASSERT_TRUE(e(x.q, x.p, x.t, r));
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[1], 50.0, 1e-9);
+  EXPECT_NEAR(r[2], -10.0, 1e-9);
+}
+
+// Ball of radius 1 with its centre 0.8 above the beam plane: a y scan of beam
+// 0 (along x) meets it at y = +-0.6, where |(0, 0.6, 0.8)| = 1.
+TEST(BeamEdgeErrorTest, ZeroOnTheBallByHand) {
+  Params x;
+  x.t[2] = 0.8;
+  x.r[0] = 1.0;
+  for (double y : {0.6, -0.6}) {
+    const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                          SensorAxes{0.0, y, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+    double r;
+    ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
+    EXPECT_NEAR(r, 0.0, 1e-12) << y;
+  }
+}
+
+TEST(BeamEdgeErrorTest, BeamWidthAndThetaByHand) {
+  // theta = 90 deg turns beam 0 onto y_S; the TCP at (0.6, 0, 0.8) is 1 from
+  // it; with radius 0.9 and width 0.2 the edge distance is 1 as well.
+  Params x;
+  x.t[0] = 0.6;
+  x.t[2] = 0.8;
+  x.r[0] = 0.9;
+  const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                        SensorAxes{0.0, 0.0, 0.0, 90.0}, 0.0, 0.1, ScanAxis::kUnknown, 0.01);
+  double r;
+  ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
+  EXPECT_NEAR(r, 0.0, 1e-12);
+}
+
+TEST(BeamEdgeErrorTest, ResidualIsTheEdgeShiftAlongTheScan) {
+  // An edge recorded delta further along its y scan than the ball's true edge
+  // gives a residual of delta / sigma to first order.
+  Params x;
+  x.t[2] = 0.8;
+  for (double delta : {1e-4, -2e-4}) {
+    const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                          SensorAxes{0.0, 0.6 + delta, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+    double r;
+    ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
+    EXPECT_NEAR(r, delta / 0.01, 1e-3) << delta;  // Second-order term ~ delta^2 / sigma.
+  }
+  // In distance units (no scan axis) the same shift counts g = 0.6 times.
+  const BeamEdgeError unknown(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                              SensorAxes{0.0, 0.6 + 1e-4, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kUnknown, 0.01);
+  double r;
+  ASSERT_TRUE(unknown(x.q, x.p, x.t, x.r, &r));
+  EXPECT_NEAR(r, 0.6 * 1e-4 / 0.01, 1e-4);
+}
+
+TEST(SensorHeightPriorErrorTest, ByHand) {
+  const SensorHeightPriorError e(250.0, 0.5);
+  const double p[3] = {1.0, 2.0, 251.0};
+  double r;
+  ASSERT_TRUE(e(p, &r));
+  EXPECT_DOUBLE_EQ(r, 2.0);
+}
+
+// Autodiff Jacobians against numeric differences at random poses, with the
+// quaternion on its manifold. The checker's Ridders differences start at a
+// step of 1e-2 relative by default, which at a 300 mm lever moves the TCP by
+// millimetres, across the edge functor's gain floor; start at 1e-6 instead.
+class GradientCheckTest : public ::testing::Test {
+ protected:
+  void Check(const ceres::CostFunction* cost, const std::vector<const ceres::Manifold*>& manifolds,
+             const std::vector<double*>& parameters) {
+    ceres::NumericDiffOptions numeric;
+    numeric.ridders_relative_initial_step_size = 1e-6;
+    ceres::GradientChecker checker(cost, &manifolds, numeric);
+    ceres::GradientChecker::ProbeResults results;
+    EXPECT_TRUE(checker.Probe(parameters.data(), 1e-6, &results)) << results.error_log;
+  }
+  ceres::EigenQuaternionManifold quaternion_;
+};
+
+TEST_F(GradientCheckTest, AllFunctorsAtRandomPoses) {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 10; ++trial) {
+    Params x;
+    x.SetRotation(RandomRotation(&rng));
+    for (int i = 0; i < 3; ++i) {
+      x.p[i] = 100.0 * u(rng);
+      x.t[i] = 200.0 * u(rng);
+    }
+    const Eigen::Quaterniond flange = RandomRotation(&rng);
+    const Eigen::Vector3d flange_position(300 * u(rng), 300 * u(rng), 300 * u(rng));
+    std::unique_ptr<ceres::CostFunction> point(TcpPointError::Create(
+        flange, flange_position, Eigen::Vector3d(u(rng), u(rng), u(rng)), Eigen::Vector3d(0.01, 0.02, 0.03)));
+    Check(point.get(), {&quaternion_, nullptr, nullptr}, {x.q, x.p, x.t});
+
+    // Edges where they occur: the TCP 0.9 r above the beam plane and about
+    // sqrt(r^2 - (0.9 r)^2) from the beam line (0.05 mm off, so the residual
+    // is not zero).
+    const Eigen::Vector3d tcp_in_sensor =
+        Eigen::Map<Eigen::Quaterniond>(x.q).conjugate() *
+        (flange * Eigen::Map<Eigen::Vector3d>(x.t) + flange_position - Eigen::Map<Eigen::Vector3d>(x.p));
+    for (ScanAxis scan : {ScanAxis::kX, ScanAxis::kY, ScanAxis::kZ, ScanAxis::kUnknown}) {
+      const double beam_deg = 45.0 + 90.0 * u(rng), theta_deg = 180.0 * u(rng);
+      const double b = beam_deg * kDegToRad;
+      const Eigen::Vector3d normal(-std::sin(b), std::cos(b), 0.0), along(std::cos(b), std::sin(b), 0.0);
+      const double h = 0.9 * x.r[0], rho = std::sqrt(x.r[0] * x.r[0] - h * h) + 0.05;
+      const Eigen::Vector3d tcp_in_beam = rho * normal + 5.0 * u(rng) * along + Eigen::Vector3d(0, 0, h);
+      const Eigen::Vector3d axes_position = tcp_in_sensor - RotZ(theta_deg * kDegToRad) * tcp_in_beam;
+      std::unique_ptr<ceres::CostFunction> edge(BeamEdgeError::Create(
+          flange, flange_position, SensorAxes{axes_position.x(), axes_position.y(), axes_position.z(), theta_deg},
+          beam_deg, 0.0, scan, 0.01));
+      Check(edge.get(), {&quaternion_, nullptr, nullptr, nullptr}, {x.q, x.p, x.t, x.r});
+    }
+  }
+  std::unique_ptr<ceres::CostFunction> prior(SensorHeightPriorError::Create(250.0, 0.02));
+  Params x;
+  x.p[2] = 249.0;
+  Check(prior.get(), {nullptr}, {x.p});
+}
+
+}  // namespace
+}  // namespace beamcal
