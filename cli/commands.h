@@ -9,6 +9,7 @@
 namespace beamcal::cli {
 
 int RunValidate();
+int RunEstimate();
 
 // Prints "beamcal: <message>" on stderr and returns the status' exit code.
 int Fail(const Status& status);

@@ -18,6 +18,12 @@ const std::vector<Command>& Commands() {
        "unknowns they determine.",
        {"session"},
        RunValidate},
+      {"estimate",
+       "Estimates the sensor pose and the tool offsets of one session, a folder of sessions or a "
+       "comma-separated list; writes the result file(s) to --out (a folder for several sessions, "
+       "'-' for stdout) only on success.",
+       {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "threads"},
+       RunEstimate},
   };
   return commands;
 }

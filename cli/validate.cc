@@ -6,7 +6,9 @@
 #include "cli/flags.h"
 #include "cli/format_util.h"
 #include "core/session_io.h"
+#include "estimator/joint_estimator.h"
 #include "estimator/motion_analysis.h"
+#include "estimator/observability.h"
 
 namespace beamcal::cli {
 namespace {
@@ -61,6 +63,33 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
   return out.str();
 }
 
+// Which unknowns the motions determine: the observability analysis of the
+// joint estimate at the initial estimate, with the session's noise (0.01 mm
+// where it gives none).
+std::string Determination(const Session& s) {
+  std::ostringstream out;
+  out << "unknowns (sensor rotation and position, each unknown tool offset):\n";
+  std::string how;
+  const StatusOr<CalibrationParameters> initial = InitialEstimate(s, JointEstimatorOptions(), &how);
+  if (!initial.ok()) {
+    out << "  not determined: " << initial.status().message() << "\n";
+    return out.str();
+  }
+  ProblemOptions options;
+  options.sigma_tcp = s.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
+  options.sigma_edge = s.sensor.sigma_edge.value_or(0.01);
+  CalibrationProblem problem(s, *initial, options);
+  const Observability obs = AnalyzeObservability(problem.Information(nullptr), problem, s, *initial);
+  out << "  " << obs.rank << " of " << obs.num_parameters << " determined (initial estimate: " << how << ")";
+  if (obs.complete()) {
+    out << ": all; condition number of the scaled Jacobian " << Fixed(obs.condition_number, 1) << "\n";
+  } else {
+    out << "\n";
+    for (const std::string& u : obs.unobservable) out << "  undetermined: " << u << "\n";
+  }
+  return out.str();
+}
+
 }  // namespace
 
 int RunValidate() {
@@ -68,7 +97,7 @@ int RunValidate() {
   StatusOr<Session> session = ReadSessionFile(FLAGS_session);
   if (!session.ok()) return Fail(session.status());
   const MotionSummary motions = AnalyzeMotions(*session);
-  std::cout << Describe(FLAGS_session, *session, motions);
+  std::cout << Describe(FLAGS_session, *session, motions) << Determination(*session);
   return 0;
 }
 

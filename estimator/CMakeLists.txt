@@ -3,6 +3,7 @@ beamcal_add_library(estimator
     calibration_problem.cc
     covariance.cc
     edge_points.cc
+    estimate.cc
     joint_estimator.cc
     linear_initializer.cc
     motion_analysis.cc

@@ -5,6 +5,7 @@
 #include <memory>
 #include <cmath>
 
+#include "estimator/closed_form.h"
 #include "estimator/covariance.h"
 #include "estimator/edge_points.h"
 #include "glog/logging.h"
@@ -67,9 +68,41 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
     *method = "given";
     return *options.initial;
   }
+  // Observations with edges only get a TCP fitted to their edges, so that
+  // both algebraic methods see points.
+  Session with_points = session;
   const auto points = InitializationPoints(session);
-  StatusOr<LinearEstimate> linear = LinearInitialize(session, points, options.linear);
-  if (!linear.ok()) return linear.status();
+  for (size_t i = 0; i < points.size(); ++i) with_points.observations[i].tcp_in_sensor = points[i];
+  with_points.observations.erase(
+      std::remove_if(with_points.observations.begin(), with_points.observations.end(),
+                     [](const Observation& o) { return !o.tcp_in_sensor; }),
+      with_points.observations.end());
+
+  Status closed_form_status;
+  if (options.initialization == Initialization::kAuto ||
+      options.initialization == Initialization::kClosedForm) {
+    StatusOr<CalibrationResult> closed_form = EstimateClosedForm(with_points, ClosedFormOptions());
+    if (closed_form.ok()) {
+      CalibrationParameters p = CalibrationParameters::FromSession(session);
+      p.base_from_sensor = closed_form->base_from_sensor;
+      for (const ToolResult& t : closed_form->tools)
+        for (size_t k = 0; k < session.tools.size(); ++k)
+          if (session.tools[k].name == t.name && !session.tools[k].offset) p.tcp_in_flange[k] = t.offset;
+      *method = "closed-form";
+      return p;
+    }
+    if (options.initialization == Initialization::kClosedForm) return closed_form.status();
+    closed_form_status = closed_form.status();
+  }
+  StatusOr<LinearEstimate> linear =
+      LinearInitialize(with_points, LocatedPoints(with_points), options.linear);
+  if (!linear.ok()) {
+    if (!closed_form_status.ok())
+      return Status(linear.status().code(), "no initial estimate: the closed form failed (" +
+                                                closed_form_status.message() + ") and " +
+                                                linear.status().message());
+    return linear.status();
+  }
   *method = "linear";
   return linear->parameters;
 }
@@ -143,6 +176,27 @@ void FindOutliers(const Session& session, const ProblemOptions& base,
     }
   }
 }
+
+}  // namespace
+
+ResidualSummary SummarizeResiduals(CalibrationProblem* problem, const ProblemOptions& options) {
+  ResidualSummary summary;
+  const std::vector<Eigen::VectorXd> residuals = problem->BlockResiduals();
+  double sum_sq_mm = 0.0;
+  for (size_t b = 0; b < problem->blocks().size(); ++b) {
+    const CalibrationProblem::Block& block = problem->blocks()[b];
+    if (block.prior) continue;
+    const Eigen::VectorXd mm = block.edge < 0 ? Eigen::VectorXd(residuals[b].cwiseProduct(options.sigma_tcp))
+                                              : Eigen::VectorXd(residuals[b] * block.sigma_mm);
+    sum_sq_mm += mm.squaredNorm();
+    summary.max = std::max(summary.max, mm.cwiseAbs().maxCoeff());
+    summary.count += static_cast<int>(mm.size());
+  }
+  summary.rms = summary.count ? std::sqrt(sum_sq_mm / summary.count) : 0.0;
+  return summary;
+}
+
+namespace {
 
 bool IsOutlier(const std::vector<bool>& drop_point, const std::vector<std::vector<bool>>& drop_edge,
                size_t i) {
@@ -325,22 +379,13 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   est.sigma_edge = problem_options.sigma_edge;
 
   // Residuals in mm and per observation.
+  CalibrationResult result;
+  result.residuals = SummarizeResiduals(problem.get(), final_options);
   const std::vector<Eigen::VectorXd> residuals = problem->BlockResiduals();
   est.cost_per_observation.assign(session.observations.size(), 0.0);
-  CalibrationResult result;
-  double sum_sq_mm = 0.0, max_mm = 0.0;
-  for (size_t b = 0; b < problem->blocks().size(); ++b) {
-    const CalibrationProblem::Block& block = problem->blocks()[b];
-    if (block.prior) continue;
-    est.cost_per_observation[block.observation] += 0.5 * residuals[b].squaredNorm();
-    const Eigen::VectorXd mm = block.edge < 0 ? Eigen::VectorXd(residuals[b].cwiseProduct(problem_options.sigma_tcp))
-                                              : Eigen::VectorXd(residuals[b] * block.sigma_mm);
-    sum_sq_mm += mm.squaredNorm();
-    max_mm = std::max(max_mm, mm.cwiseAbs().maxCoeff());
-    result.residuals.count += static_cast<int>(mm.size());
-  }
-  result.residuals.rms = result.residuals.count ? std::sqrt(sum_sq_mm / result.residuals.count) : 0.0;
-  result.residuals.max = max_mm;
+  for (size_t b = 0; b < problem->blocks().size(); ++b)
+    if (!problem->blocks()[b].prior)
+      est.cost_per_observation[problem->blocks()[b].observation] += 0.5 * residuals[b].squaredNorm();
   for (int i : est.outliers) result.residuals.outliers.push_back(session.observations[i].id);
 
   // The result file.

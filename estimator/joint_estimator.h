@@ -98,6 +98,10 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
 // The located TCPs for initialization: tcp_S, or fitted to the edges.
 std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& session);
 
+// Count, RMS and largest magnitude (mm) of the residual components of the
+// measurement blocks of `problem` (built with `options`) at its values.
+ResidualSummary SummarizeResiduals(CalibrationProblem* problem, const ProblemOptions& options);
+
 // Chi-square quantile for 1 or 3 degrees of freedom.
 double ChiSquareQuantile(int dof, double probability);
 

@@ -1,0 +1,101 @@
+#include "estimator/estimate.h"
+
+#include <chrono>
+
+#include "estimator/closed_form.h"
+#include "estimator/observability.h"
+
+namespace beamcal {
+
+const char* MethodName(Method method) {
+  switch (method) {
+    case Method::kJoint: return "joint";
+    case Method::kJointEdges: return "joint-edges";
+    case Method::kClosedForm: return "closed-form";
+    case Method::kClosedFormHyper: return "closed-form-hyper";
+    case Method::kLinear: return "linear";
+  }
+  return "";
+}
+
+StatusOr<Method> ParseMethod(const std::string& name) {
+  for (Method m : {Method::kJoint, Method::kJointEdges, Method::kClosedForm,
+                   Method::kClosedFormHyper, Method::kLinear})
+    if (name == MethodName(m)) return m;
+  return Status::InvalidInput("unknown method \"" + name +
+                              "\" (joint, joint-edges, closed-form, closed-form-hyper, linear)");
+}
+
+namespace {
+
+// The algebraic estimate as a result: pose and offsets, the located-point
+// residuals at it, and what it leaves undetermined.
+StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEstimatorOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  JointEstimatorOptions linear = options;
+  linear.initialization = Initialization::kLinear;
+  std::string how;
+  StatusOr<CalibrationParameters> estimate = InitialEstimate(session, linear, &how);
+  if (!estimate.ok()) return estimate.status();
+
+  ProblemOptions problem_options;
+  problem_options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
+  problem_options.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
+  CalibrationProblem problem(session, *estimate, problem_options);
+  const Observability observability = AnalyzeObservability(problem.Information(nullptr), problem,
+                                                           session, *estimate, options.observability);
+  if (!observability.complete() && !options.allow_partial) {
+    std::string words;
+    for (const auto& w : observability.unobservable) words += (words.empty() ? "" : "; ") + w;
+    return Status::Unobservable("the data cannot determine every unknown: " + words);
+  }
+  CalibrationResult result;
+  result.method = "linear";
+  result.base_from_sensor = estimate->base_from_sensor;
+  for (size_t k = 0; k < session.tools.size(); ++k) {
+    ToolResult t;
+    t.name = session.tools[k].name;
+    t.offset = estimate->tcp_in_flange[k];
+    t.reference = session.tools[k].offset.has_value();
+    result.tools.push_back(t);
+  }
+  result.residuals = SummarizeResiduals(&problem, problem_options);
+  result.rank = observability.rank;
+  result.unobservable = observability.unobservable;
+  result.termination = "ALGEBRAIC";
+  result.notes.emplace_back("covariance", "none: an algebraic estimate (use method joint for one)");
+  AddTruthError(session, &result);
+  result.time_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options) {
+  CHECK(options.Check());
+  switch (options.method) {
+    case Method::kJoint:
+    case Method::kJointEdges: {
+      JointEstimatorOptions joint = options.joint;
+      joint.measurements =
+          options.method == Method::kJoint ? MeasurementKind::kPoints : MeasurementKind::kEdges;
+      return EstimateJoint(session, joint);
+    }
+    case Method::kClosedForm:
+    case Method::kClosedFormHyper: {
+      StatusOr<ClosedFormOptions> cf = ClosedFormOptionsForMethod(MethodName(options.method));
+      if (!cf.ok()) return cf.status();
+      StatusOr<CalibrationResult> result = EstimateClosedForm(session, *cf);
+      if (!result.ok()) return result.status();
+      result->notes.emplace_back("covariance", "none: an algebraic estimate (use method joint for one)");
+      if (!result->truth_error) AddTruthError(session, &*result);
+      return result;
+    }
+    case Method::kLinear:
+      return LinearResult(session, options.joint);
+  }
+  return Status::InvalidInput("unknown method");
+}
+
+}  // namespace beamcal
