@@ -1,3 +1,3 @@
 beamcal_add_library(sim
-  SOURCES scenario.cc
+  SOURCES scenario.cc beam_model.cc
   DEPS beamcal::core)
