@@ -14,7 +14,12 @@ foreach(source ${test_sources})
     BEAMCAL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     BEAMCAL_BIN_PATH="$<TARGET_FILE:beamcal>")
   add_dependencies(${name} beamcal)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  # *_accuracy_test.cc are the Monte Carlo gates: label "accuracy".
+  if(name MATCHES "_accuracy_test$")
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS accuracy TIMEOUT 900)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
 endforeach()
 
 add_library(beamcal_test_support INTERFACE)
