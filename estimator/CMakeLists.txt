@@ -1,6 +1,7 @@
 beamcal_add_library(estimator
   SOURCES
     calibration_problem.cc
+    circle_fit.cc
     covariance.cc
     edge_points.cc
     estimate.cc
