@@ -9,8 +9,8 @@
 namespace beamcal {
 
 bool MotionOptions::Check() const {
-  return same_orientation_deg > 0.0 && same_position_mm > 0.0 && same_axis_deg > 0.0 &&
-         vertical_deg > 0.0;
+  return same_orientation_deg > 0.0 && same_position_mm > 0.0 &&
+         same_axis_deg > 0.0 && vertical_deg > 0.0;
 }
 
 void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
@@ -23,21 +23,97 @@ void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
 
 namespace {
 
-bool SameAxis(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tol_deg) {
+bool SameAxis(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+              double tol_deg) {
   return std::abs(a.dot(b)) >= std::cos(tol_deg * kDegToRad);
 }
 
-// Arcs among the observations of one tool: cluster by flange position, then
-// keep clusters of >= 3 distinct orientations about one common axis.
+// One arc candidate: the observations at one flange position that rotate
+// about one axis relative to `reference` (or repeat its pose).
+struct ArcCandidate {
+  std::vector<int> members;
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
+  int distinct = 0;  // Distinct orientations.
+};
+
+ArcCandidate BestArcFrom(const Session& session, int reference,
+                         const std::vector<int>& pool,
+                         const MotionOptions& options) {
+  const Eigen::Quaterniond& q0 =
+      session.observations[reference].base_from_flange.rotation;
+  std::vector<int> repeated;
+  // Groups of members sharing an axis; the representative axis is that of
+  // the group's largest rotation (the best determined one).
+  struct Group {
+    Eigen::Vector3d axis;
+    double largest_deg;
+    std::vector<int> members;
+  };
+  std::vector<Group> groups;
+  for (int i : pool) {
+    Eigen::Vector3d axis;
+    double angle;
+    RelativeRotation(q0, session.observations[i].base_from_flange.rotation,
+                     &axis, &angle);
+    if (angle <= options.same_orientation_deg) {
+      repeated.push_back(i);
+      continue;
+    }
+    if (axis.z() < 0.0) axis = -axis;
+    bool placed = false;
+    for (Group& g : groups) {
+      if (SameAxis(g.axis, axis, options.same_axis_deg)) {
+        g.members.push_back(i);
+        if (angle > g.largest_deg) {
+          g.largest_deg = angle;
+          g.axis = axis;
+        }
+        placed = true;
+        break;
+      }
+    }
+    if (!placed) groups.push_back(Group{axis, angle, {i}});
+  }
+
+  ArcCandidate best;
+  for (const Group& g : groups) {
+    // Distinct orientations among the group, by signed angle about its axis.
+    std::vector<double> angles{0.0};
+    for (int i : g.members) {
+      const Eigen::Vector3d v = LogSO3(
+          (session.observations[i].base_from_flange.rotation * q0.conjugate())
+              .toRotationMatrix());
+      angles.push_back(v.dot(g.axis) * kRadToDeg);
+    }
+    std::sort(angles.begin(), angles.end());
+    int distinct = 1;
+    for (size_t k = 1; k < angles.size(); ++k)
+      if (angles[k] - angles[k - 1] > options.same_orientation_deg) ++distinct;
+    if (distinct > best.distinct) {
+      best.distinct = distinct;
+      best.axis = g.axis;
+      best.members = repeated;
+      best.members.insert(best.members.end(), g.members.begin(),
+                          g.members.end());
+    }
+  }
+  return best;
+}
+
+// Arcs among the observations of one tool: cluster by flange position; within
+// a cluster, repeatedly take the largest set of >= 3 distinct orientations
+// rotating about one axis (so an unrelated pose at the same position, or a
+// second arc about another axis there, does not hide an arc).
 std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
                           const MotionOptions& options) {
   std::vector<std::vector<int>> clusters;
   for (int i : obs) {
-    const Eigen::Vector3d& p = session.observations[i].base_from_flange.translation;
+    const Eigen::Vector3d& p =
+        session.observations[i].base_from_flange.translation;
     bool placed = false;
     for (auto& c : clusters) {
-      if ((session.observations[c.front()].base_from_flange.translation - p).norm() <=
-          options.same_position_mm) {
+      if ((session.observations[c.front()].base_from_flange.translation - p)
+              .norm() <= options.same_position_mm) {
         c.push_back(i);
         placed = true;
         break;
@@ -47,76 +123,134 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
   }
 
   std::vector<Arc> arcs;
-  for (const auto& cluster : clusters) {
-    if (cluster.size() < 3) continue;
-    const Eigen::Quaterniond& q0 = session.observations[cluster.front()].base_from_flange.rotation;
-    // The axis of the largest relative rotation defines the arc; every other
-    // member must rotate about it (or not at all: a repeated pose).
-    Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
-    double largest = 0.0;
-    for (int i : cluster) {
-      Eigen::Vector3d a;
-      double angle;
-      RelativeRotation(q0, session.observations[i].base_from_flange.rotation, &a, &angle);
-      if (angle > largest) {
-        largest = angle;
-        axis = a;
+  for (std::vector<int> remaining : clusters) {
+    while (remaining.size() >= 3) {
+      ArcCandidate best;
+      int best_reference = -1;
+      for (int r : remaining) {
+        std::vector<int> pool;
+        for (int i : remaining)
+          if (i != r) pool.push_back(i);
+        ArcCandidate c = BestArcFrom(session, r, pool, options);
+        if (c.distinct > best.distinct) {
+          best = c;
+          best_reference = r;
+        }
       }
+      if (best.distinct < 3) break;
+      best.members.push_back(best_reference);
+
+      const Eigen::Quaterniond& q0 =
+          session.observations[best_reference].base_from_flange.rotation;
+      std::vector<std::pair<double, int>> by_angle;
+      for (int i : best.members) {
+        const Eigen::Vector3d v = LogSO3(
+            (session.observations[i].base_from_flange.rotation * q0.conjugate())
+                .toRotationMatrix());
+        by_angle.emplace_back(v.dot(best.axis) * kRadToDeg, i);
+      }
+      std::sort(by_angle.begin(), by_angle.end());
+      Arc arc;
+      arc.axis_in_base = best.axis;
+      arc.flange_position =
+          session.observations[best_reference].base_from_flange.translation;
+      const double first = by_angle.front().first;
+      for (const auto& [angle, i] : by_angle) {
+        arc.observations.push_back(i);
+        arc.angles_deg.push_back(angle - first);
+      }
+      arc.span_deg = by_angle.back().first - first;
+      arc.vertical =
+          SameAxis(best.axis, Eigen::Vector3d::UnitZ(), options.vertical_deg);
+      arcs.push_back(arc);
+
+      std::vector<int> rest;
+      for (int i : remaining)
+        if (std::find(best.members.begin(), best.members.end(), i) ==
+            best.members.end())
+          rest.push_back(i);
+      remaining = rest;
     }
-    if (largest <= options.same_orientation_deg) continue;
-    if (axis.z() < 0.0) axis = -axis;
-    Arc arc;
-    arc.axis_in_base = axis;
-    arc.flange_position = session.observations[cluster.front()].base_from_flange.translation;
-    bool one_axis = true;
-    std::vector<std::pair<double, int>> by_angle;
-    for (int i : cluster) {
-      const Eigen::Vector3d v = LogSO3(
-          (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
-      const double angle = v.norm();
-      if (angle * kRadToDeg > options.same_orientation_deg &&
-          !SameAxis(v / angle, axis, options.same_axis_deg)) {
-        one_axis = false;
+  }
+  auto first_observation = [](const Arc& a) {
+    return *std::min_element(a.observations.begin(), a.observations.end());
+  };
+  std::sort(arcs.begin(), arcs.end(), [&](const Arc& a, const Arc& b) {
+    return first_observation(a) < first_observation(b);
+  });
+  return arcs;
+}
+
+// Families of vertical arcs (same z_B seen from the flange) and the
+// reorientations between consecutive families.
+void FindFamilies(const Session& session, const MotionOptions& options,
+                  ToolMotions* m) {
+  std::vector<Eigen::Vector3d> family_vertical;
+  std::vector<int> family_first_arc;
+  for (size_t k = 0; k < m->arcs.size(); ++k) {
+    Arc& arc = m->arcs[k];
+    if (!arc.vertical) continue;
+    const int first =
+        *std::min_element(arc.observations.begin(), arc.observations.end());
+    arc.vertical_in_flange =
+        session.observations[first].base_from_flange.rotation.conjugate() *
+        Eigen::Vector3d::UnitZ();
+    for (size_t f = 0; f < family_vertical.size(); ++f) {
+      if (arc.vertical_in_flange.dot(family_vertical[f]) >=
+          std::cos(options.same_axis_deg * kDegToRad)) {
+        arc.family = static_cast<int>(f);
         break;
       }
-      by_angle.emplace_back(v.dot(axis) * kRadToDeg, i);
     }
-    if (!one_axis) continue;
-    std::sort(by_angle.begin(), by_angle.end());
-    // Distinct orientations: at least three angles apart.
-    int distinct = 1;
-    for (size_t k = 1; k < by_angle.size(); ++k)
-      if (by_angle[k].first - by_angle[k - 1].first > options.same_orientation_deg) ++distinct;
-    if (distinct < 3) continue;
-    const double first = by_angle.front().first;
-    for (const auto& [angle, i] : by_angle) {
-      arc.observations.push_back(i);
-      arc.angles_deg.push_back(angle - first);
+    if (arc.family < 0) {
+      arc.family = static_cast<int>(family_vertical.size());
+      family_vertical.push_back(arc.vertical_in_flange);
+      family_first_arc.push_back(static_cast<int>(k));
     }
-    arc.span_deg = by_angle.back().first - first;
-    arc.vertical = SameAxis(axis, Eigen::Vector3d::UnitZ(), options.vertical_deg);
-    arcs.push_back(arc);
   }
-  return arcs;
+  m->families = static_cast<int>(family_vertical.size());
+  for (size_t f = 1; f < family_first_arc.size(); ++f) {
+    Reorientation r;
+    r.from_arc = family_first_arc[f - 1];
+    r.to_arc = family_first_arc[f];
+    const Arc& a = m->arcs[r.from_arc];
+    const Arc& b = m->arcs[r.to_arc];
+    const int ia =
+        *std::min_element(a.observations.begin(), a.observations.end());
+    const int ib =
+        *std::min_element(b.observations.begin(), b.observations.end());
+    RelativeRotation(session.observations[ia].base_from_flange.rotation,
+                     session.observations[ib].base_from_flange.rotation,
+                     &r.axis_in_base, &r.angle_deg);
+    r.tilt_deg =
+        std::acos(std::clamp(a.vertical_in_flange.dot(b.vertical_in_flange),
+                             -1.0, 1.0)) *
+        kRadToDeg;
+    m->reorientations.push_back(r);
+  }
 }
 
 }  // namespace
 
-MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& options) {
+MotionSummary AnalyzeMotions(const Session& session,
+                             const MotionOptions& options) {
   CHECK(options.Check());
   MotionSummary summary;
   for (const Tool& tool : session.tools) {
     ToolMotions m;
     m.tool = tool.name;
     for (size_t i = 0; i < session.observations.size(); ++i)
-      if (session.observations[i].tool == tool.name) m.observations.push_back(static_cast<int>(i));
+      if (session.observations[i].tool == tool.name)
+        m.observations.push_back(static_cast<int>(i));
     if (m.observations.empty()) continue;
 
     for (int i : m.observations) {
-      const Eigen::Quaterniond& q = session.observations[i].base_from_flange.rotation;
+      const Eigen::Quaterniond& q =
+          session.observations[i].base_from_flange.rotation;
       bool placed = false;
       for (auto& g : m.orientation_groups) {
-        if (RotationErrorDeg(session.observations[g.front()].base_from_flange.rotation, q) <=
+        if (RotationErrorDeg(
+                session.observations[g.front()].base_from_flange.rotation, q) <=
             options.same_orientation_deg) {
           g.push_back(i);
           placed = true;
@@ -130,27 +264,35 @@ MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& option
       for (size_t k = 1; k < g.size(); ++k) {
         const Observation& a = session.observations[g[k - 1]];
         const Observation& b = session.observations[g[k]];
-        const Eigen::Vector3d move = b.base_from_flange.translation - a.base_from_flange.translation;
-        if (move.norm() <= options.same_position_mm) continue;  // A repeated locate.
+        const Eigen::Vector3d move =
+            b.base_from_flange.translation - a.base_from_flange.translation;
+        if (move.norm() <= options.same_position_mm)
+          continue;  // A repeated locate.
         Translation t;
         t.from = g[k - 1];
         t.to = g[k];
         t.flange_move_in_base = move;
-        if (a.tcp_in_sensor && b.tcp_in_sensor) t.tcp_move_in_sensor = *b.tcp_in_sensor - *a.tcp_in_sensor;
+        if (a.tcp_in_sensor && b.tcp_in_sensor)
+          t.tcp_move_in_sensor = *b.tcp_in_sensor - *a.tcp_in_sensor;
         m.translations.push_back(t);
       }
     }
 
     m.arcs = FindArcs(session, m.observations, options);
+    FindFamilies(session, options, &m);
 
     const Eigen::Quaterniond& q0 =
-        session.observations[m.orientation_groups.front().front()].base_from_flange.rotation;
+        session.observations[m.orientation_groups.front().front()]
+            .base_from_flange.rotation;
     for (size_t g = 1; g < m.orientation_groups.size(); ++g) {
       Eigen::Vector3d axis;
       double angle;
-      RelativeRotation(q0, session.observations[m.orientation_groups[g].front()].base_from_flange.rotation,
+      RelativeRotation(q0,
+                       session.observations[m.orientation_groups[g].front()]
+                           .base_from_flange.rotation,
                        &axis, &angle);
-      if (axis.z() < 0.0 || (axis.z() == 0.0 && axis.x() + axis.y() < 0.0)) axis = -axis;
+      if (axis.z() < 0.0 || (axis.z() == 0.0 && axis.x() + axis.y() < 0.0))
+        axis = -axis;
       bool known = false;
       for (size_t k = 0; k < m.rotation_axes.size(); ++k) {
         if (SameAxis(m.rotation_axes[k], axis, options.same_axis_deg)) {
