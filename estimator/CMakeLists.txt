@@ -2,6 +2,7 @@ beamcal_add_library(estimator
   SOURCES
     calibration_problem.cc
     circle_fit.cc
+    closed_form.cc
     covariance.cc
     edge_points.cc
     estimate.cc
