@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang (ASan + UBSan) and runs each for a
+# bounded time on a copy of the seed corpus (tests/data). Fails on any finding.
+#   scripts/fuzz.sh [SECONDS_PER_TARGET]      (default 30)
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+seconds=${1:-30}
+build="$root/build-fuzz"
+cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS=OFF -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
+cmake --build "$build" -j"$(nproc)" --target session_reader_fuzzer estimate_fuzzer
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+for target in session_reader_fuzzer estimate_fuzzer; do
+  mkdir -p "$work/$target" "$work/$target-artifacts"
+  cp "$root"/tests/data/good/*.json "$root"/tests/data/bad/*.json "$work/$target/"
+  echo "fuzz: $target for ${seconds} s"
+  # A crash, leak, timeout (10 s) or out-of-memory (2 GiB) is a finding and
+  # makes libFuzzer exit non-zero.
+  status=0
+  "$build/fuzz/$target" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+    -artifact_prefix="$work/$target-artifacts/" -print_final_stats=1 "$work/$target" \
+    >"$work/$target.log" 2>&1 || status=$?
+  grep -E "^(stat::number_of_executed_units|stat::peak_rss_mb|Done)|ERROR|SUMMARY" "$work/$target.log" || true
+  if [[ $status -ne 0 ]]; then
+    tail -50 "$work/$target.log" >&2
+    echo "fuzz: $target found a problem (exit $status); inputs:" >&2
+    ls "$work/$target-artifacts" >&2
+    cp -r "$work/$target-artifacts" "$root/fuzz-findings-$target" 2>/dev/null || true
+    exit 1
+  fi
+done
