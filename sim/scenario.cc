@@ -38,6 +38,21 @@ Session Scenario::SessionSkeleton() const {
   return session;
 }
 
+Pose FlangePoseForTcp(const Pose& base_from_sensor,
+                      const Eigen::Vector3d& tcp_in_flange,
+                      const Eigen::Vector3d& tcp_in_sensor,
+                      const Eigen::Vector3d& shank_in_sensor, double spin_rad) {
+  // The flange origin sits at TCP - R t, so the shank direction is -R t / |t|.
+  const Eigen::Vector3d shank = shank_in_sensor.normalized();
+  const Eigen::Quaterniond sensor_from_flange_rotation =
+      Eigen::AngleAxisd(spin_rad, shank) *
+      Eigen::Quaterniond::FromTwoVectors(tcp_in_flange.normalized(), -shank);
+  const Pose sensor_from_flange(
+      sensor_from_flange_rotation,
+      tcp_in_sensor - sensor_from_flange_rotation * tcp_in_flange);
+  return base_from_sensor * sensor_from_flange;
+}
+
 Scenario PaperScenario(double sigma_edge) {
   Scenario s;
   s.name = "paper";

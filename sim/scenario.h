@@ -49,6 +49,15 @@ Scenario PaperScenario(double sigma_edge = 0.01);
 // 20 mm (planar) from the beam crossing.
 Scenario RandomScenario(std::mt19937_64* rng, double sigma_edge = 0.01);
 
+// The flange pose that puts the TCP of a tool with offset tcp_in_flange at
+// tcp_in_sensor, with the tool's shank (from the TCP to the flange origin)
+// along shank_in_sensor, turned by spin_rad about the shank.
+Pose FlangePoseForTcp(const Pose& base_from_sensor,
+                      const Eigen::Vector3d& tcp_in_flange,
+                      const Eigen::Vector3d& tcp_in_sensor,
+                      const Eigen::Vector3d& shank_in_sensor,
+                      double spin_rad = 0.0);
+
 // Paper constants, for tables and tests.
 inline const Eigen::Vector3d kPaperSensorZxzDeg(0.05, 0.08, 30.0);
 inline const Eigen::Vector3d kPaperToolInBase(188.426, 233.443, -288.541);
