@@ -1,3 +1,8 @@
+# The Monte Carlo benchmark library (beamcal bench).
+beamcal_add_library(bench
+  SOURCES arc_sweep.cc monte_carlo.cc report.cc
+  DEPS beamcal::core beamcal::estimator)
+
 # Micro-benchmarks: one Google Benchmark program built from bench/micro/*_benchmark.cc.
 if(BEAMCAL_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -72,7 +72,8 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
 
 }  // namespace
 
-StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options) {
+StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,
+                                     ClosedFormStages* stages) {
   CHECK(options.Check());
   switch (options.method) {
     case Method::kJoint:
@@ -86,7 +87,7 @@ StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptio
     case Method::kClosedFormHyper: {
       StatusOr<ClosedFormOptions> cf = ClosedFormOptionsForMethod(MethodName(options.method));
       if (!cf.ok()) return cf.status();
-      StatusOr<CalibrationResult> result = EstimateClosedForm(session, *cf);
+      StatusOr<CalibrationResult> result = EstimateClosedForm(session, *cf, stages);
       if (!result.ok()) return result.status();
       result->notes.emplace_back("covariance", "none: an algebraic estimate (use method joint for one)");
       if (!result->truth_error) AddTruthError(session, &*result);

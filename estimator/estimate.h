@@ -33,8 +33,10 @@ struct EstimateOptions {
 
 // Estimates `session` with options.method. Results carry truth_error when the
 // session has a truth. Algebraic methods (closed-form, linear) give no
-// covariance: their sigma entries are null and a note says why.
-StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options);
+// covariance: their sigma entries are null and a note says why. For the
+// closed-form methods `stages` (if given) receives the stage outputs.
+StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,
+                                     struct ClosedFormStages* stages = nullptr);
 
 }  // namespace beamcal
 
