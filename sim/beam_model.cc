@@ -9,23 +9,48 @@
 namespace beamcal {
 namespace {
 
-// Numerical boundaries stop at this relative width (mm, or radians).
+// Numerical boundaries stop at this relative width (mm, or radians), or
+// where the distance is the radius to kDistanceTolerance (mm).
 constexpr double kRootTolerance = 1e-13;
+constexpr double kDistanceTolerance = 1e-14;
 // The capsule distance at an end of the ball's interval may undercut the
 // ball's by this much before the shank counts as reaching there, mm. It
 // bounds the error of an accepted closed-form edge.
 constexpr double kShankSlack = 1e-9;
-// Step of the search for an unblocked direction, radians.
-constexpr double kDirectionStep = kPi / 180.0;
+// Steps of the search for an unblocked direction, radians: coarse first, and
+// fine only when every coarse direction is blocked.
+constexpr double kCoarseDirectionStep = 5.0 * kPi / 180.0;
+constexpr double kFineDirectionStep = 0.5 * kPi / 180.0;
 
-// Bisection between a blocked (f <= 0) and a clear (f > 0) parameter.
+// The boundary between a blocked (f <= 0) and a clear (f > 0) parameter, by
+// the Illinois variant of regula falsi: it keeps a bracket like bisection,
+// but on the smooth distance function converges superlinearly (~10
+// evaluations instead of ~50).
 template <typename F>
 double Boundary(const F& f, double blocked, double clear) {
-  while (std::abs(clear - blocked) >
-         kRootTolerance * std::max(1.0, std::abs(blocked))) {
-    const double mid = 0.5 * (blocked + clear);
-    if (mid == blocked || mid == clear) break;
-    (f(mid) <= 0.0 ? blocked : clear) = mid;
+  double f_blocked = f(blocked), f_clear = f(clear);
+  int kept = 0;  // +1: the clear end was kept last time, -1: the blocked end.
+  for (int i = 0; i < 200; ++i) {
+    if (std::abs(clear - blocked) <=
+        kRootTolerance * std::max(1.0, std::abs(blocked)))
+      break;
+    double x = blocked - f_blocked * (clear - blocked) / (f_clear - f_blocked);
+    if (!(std::abs(x - blocked) < std::abs(clear - blocked) &&
+          std::abs(x - clear) < std::abs(clear - blocked)))
+      x = 0.5 * (blocked + clear);
+    const double fx = f(x);
+    if (std::abs(fx) <= kDistanceTolerance) return x;
+    if (fx <= 0.0) {
+      blocked = x;
+      f_blocked = fx;
+      if (kept == 1) f_clear *= 0.5;
+      kept = 1;
+    } else {
+      clear = x;
+      f_clear = fx;
+      if (kept == -1) f_blocked *= 0.5;
+      kept = -1;
+    }
   }
   return 0.5 * (blocked + clear);
 }
@@ -83,17 +108,17 @@ void NumericLinear(const F& f, double lo, double hi,
 // direction.
 template <typename G>
 bool NumericDirections(const G& g, double seed, double* first, double* last) {
-  double clear = seed;
-  for (int step = 1; step < 180; ++step) {
-    if (g(seed + step * kDirectionStep) > 0.0) {
-      clear = seed + step * kDirectionStep;
-      break;
+  for (const double step : {kCoarseDirectionStep, kFineDirectionStep}) {
+    for (int j = 1; j * step < kPi; ++j) {
+      const double clear = seed + j * step;
+      if (g(clear) > 0.0) {
+        *last = Boundary(g, seed, clear);
+        *first = Boundary(g, seed, clear - kPi);  // The same line as `clear`.
+        return true;
+      }
     }
   }
-  if (clear == seed) return false;  // No unblocked direction at 1-degree steps.
-  *last = Boundary(g, seed, clear);
-  *first = Boundary(g, seed, clear - kPi);  // The same line as `clear`.
-  return true;
+  return false;  // No unblocked direction at the fine step.
 }
 
 // Emits the theta intervals in which a beam at beam_deg points into the

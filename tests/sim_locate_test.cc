@@ -300,6 +300,27 @@ TEST(SimLocateTest, LatencyBiasesOneWayScansAndTwoWayRemovesIt) {
   }
 }
 
+// The scenarios the benchmark and the planner start from: the default
+// request (a blind search within 20 mm) finds every start TCP (<= 20 mm
+// from the crossing), within 6 predicted sigmas per axis (a 1e-9 chance per
+// coordinate for Gaussian errors).
+TEST(SimLocateTest, LocatesAtTheStartOfRandomScenarios) {
+  std::mt19937_64 rng(15);
+  for (int trial = 0; trial < 300; ++trial) {
+    const Scenario scenario = RandomScenario(&rng);
+    std::unique_ptr<SimulatedCell> cell = MakeCell(scenario, {}, &rng);
+    ASSERT_NE(cell, nullptr);
+    const LocateResult result = cell->Locate(LocateRequest());
+    ASSERT_TRUE(result.ok()) << "trial " << trial << ": " << result.message;
+    const Eigen::Vector3d sigma =
+        PredictedTcpSigma(scenario.sensor, 0.01, false);
+    const Eigen::Vector3d error =
+        result.tcp_in_sensor - cell->TrueTcpInSensor();
+    for (int axis = 0; axis < 3; ++axis)
+      EXPECT_LT(std::abs(error[axis]), 6.0 * sigma[axis]);
+  }
+}
+
 // The paper's cell without edge noise: TCP 0.3 mm above the beam crossing
 // at axes (0, 0, 40).
 std::unique_ptr<SimulatedCell> PaperCell(
