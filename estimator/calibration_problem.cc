@@ -4,7 +4,7 @@
 
 #include "glog/logging.h"
 #include "residuals/edge_error.h"
-#include "residuals/gauge_prior_error.h"
+#include "residuals/tangent_prior_error.h"
 #include "residuals/point_error.h"
 #include "residuals/prior_error.h"
 
@@ -162,15 +162,15 @@ CalibrationProblem::CalibrationProblem(const Session& session,
       problem_->SetParameterBlockConstant(&radii_[k]);
     }
   }
-  AddGaugePrior(options);
+  AddTangentPrior(options);
 }
 
-void CalibrationProblem::AddGaugePrior(const ProblemOptions& options) {
-  if (!options.gauge_anchor || options.gauge_directions.cols() == 0) return;
-  CHECK_EQ(options.gauge_directions.rows(), num_tangent());
+void CalibrationProblem::AddTangentPrior(const ProblemOptions& options) {
+  if (!options.tangent_prior_anchor || options.tangent_prior_directions.cols() == 0) return;
+  CHECK_EQ(options.tangent_prior_directions.rows(), num_tangent());
   // Anchor values in the layout of estimated_blocks(): the quaternion, then
   // the position, the unknown offsets and the estimated radii.
-  const CalibrationParameters& a = *options.gauge_anchor;
+  const CalibrationParameters& a = *options.tangent_prior_anchor;
   const Eigen::Quaterniond q = a.base_from_sensor.rotation.normalized();
   std::vector<std::vector<double>> anchor = {{q.x(), q.y(), q.z(), q.w()},
                                              {a.base_from_sensor.translation.x(),
@@ -179,7 +179,7 @@ void CalibrationProblem::AddGaugePrior(const ProblemOptions& options) {
   for (int k : offset_tools_)
     anchor.push_back({a.tcp_in_flange[k].x(), a.tcp_in_flange[k].y(), a.tcp_in_flange[k].z()});
   for (int k : radius_tools_) anchor.push_back({a.radius[k]});
-  problem_->AddResidualBlock(GaugePriorError::Create(options.gauge_directions, anchor, 1.0), nullptr,
+  problem_->AddResidualBlock(TangentPriorError::Create(options.tangent_prior_directions, anchor, 1.0), nullptr,
                              estimated_blocks_);
 }
 

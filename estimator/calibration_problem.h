@@ -53,12 +53,13 @@ struct ProblemOptions {
   // edge. Empty means none.
   std::vector<bool> drop_point;
   std::vector<std::vector<bool>> drop_edge;
-  // Optional gauge prior (GaugePriorError) holding the estimated blocks at
-  // `gauge_anchor` along the columns of `gauge_directions` (tangent
-  // coordinates, rows as CalibrationProblem::labels()). Not a measurement:
-  // left out of blocks(), BlockResiduals() and Information().
-  Eigen::MatrixXd gauge_directions;
-  std::optional<CalibrationParameters> gauge_anchor;
+  // Optional prior (TangentPriorError) holding the estimated blocks near
+  // `tangent_prior_anchor` along the columns of `tangent_prior_directions`
+  // (tangent coordinates, rows as CalibrationProblem::labels(), scaled by the
+  // prior's inverse sigma). Not a measurement: left out of blocks(),
+  // BlockResiduals() and Information().
+  Eigen::MatrixXd tangent_prior_directions;
+  std::optional<CalibrationParameters> tangent_prior_anchor;
 
   bool Check() const;
 };
@@ -104,7 +105,7 @@ class CalibrationProblem {
   int num_observations_used() const { return num_observations_used_; }
 
  private:
-  void AddGaugePrior(const ProblemOptions& options);
+  void AddTangentPrior(const ProblemOptions& options);
 
   std::unique_ptr<ceres::Problem> problem_;
   // Parameter storage (Ceres keeps pointers into it).

@@ -348,8 +348,8 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     Eigen::VectorXd metric = Eigen::VectorXd::Ones(problem->num_tangent());
     metric.head<3>().setConstant(2.0 * kLeverArmMm);
     ProblemOptions gauged = final_options;
-    gauged.gauge_directions = metric.cwiseAbs2().asDiagonal() * est.observability.null_space;
-    gauged.gauge_anchor = parameters;
+    gauged.tangent_prior_directions = metric.cwiseAbs2().asDiagonal() * est.observability.null_space;
+    gauged.tangent_prior_anchor = parameters;
     StatusOr<SolveOutcome> pinned = Solve(session, gauged, options.solver, parameters);
     if (!pinned.ok()) return pinned.status();
     est.iterations += static_cast<int>(pinned->summary.iterations.size());

@@ -1,1 +1,3 @@
-# motions: see DESIGN.md
+beamcal_add_library(motions
+  SOURCES planning_model.cc procedure.cc
+  DEPS beamcal::core beamcal::estimator)

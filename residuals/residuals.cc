@@ -2,7 +2,7 @@
 #include "ceres/autodiff_cost_function.h"
 #include "ceres/dynamic_autodiff_cost_function.h"
 #include "residuals/edge_error.h"
-#include "residuals/gauge_prior_error.h"
+#include "residuals/tangent_prior_error.h"
 #include "residuals/point_error.h"
 #include "residuals/prior_error.h"
 
@@ -29,11 +29,11 @@ ceres::CostFunction* SensorHeightPriorError::Create(double value, double sigma) 
       new SensorHeightPriorError(value, sigma));
 }
 
-ceres::CostFunction* GaugePriorError::Create(const Eigen::MatrixXd& null_space,
+ceres::CostFunction* TangentPriorError::Create(const Eigen::MatrixXd& null_space,
                                              const std::vector<std::vector<double>>& anchor,
                                              double weight) {
-  auto* cost = new ceres::DynamicAutoDiffCostFunction<GaugePriorError>(
-      new GaugePriorError(null_space, anchor, weight));
+  auto* cost = new ceres::DynamicAutoDiffCostFunction<TangentPriorError>(
+      new TangentPriorError(null_space, anchor, weight));
   for (const auto& block : anchor) cost->AddParameterBlock(static_cast<int>(block.size()));
   cost->SetNumResiduals(static_cast<int>(null_space.cols()));
   return cost;

@@ -1,6 +1,6 @@
-// Pins the unobservable directions of a partial estimate.
-#ifndef BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_
-#define BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_
+// A Gaussian prior on chosen directions of the parameters' tangent space.
+#ifndef BEAMCAL_RESIDUALS_TANGENT_PRIOR_ERROR_H_
+#define BEAMCAL_RESIDUALS_TANGENT_PRIOR_ERROR_H_
 
 #include <vector>
 
@@ -11,23 +11,23 @@
 
 namespace beamcal {
 
-// When the data leave directions N (columns, in the tangent coordinates of
-// the parameters) undetermined, the solver wanders along them. This prior
-// holds the parameters x at their anchor x0 along N only:
+// Holds the parameters x near an anchor x0 along the columns of N (tangent
+// coordinates of the parameters, scaled by the inverse sigma of the prior):
 //
 //   r = w N^T (x [-] x0),
 //
 // where [-] is the tangent difference: for the rotation quaternion
 // vec(q q0^-1) (= the EigenQuaternionManifold tangent to first order), for
-// every other block x - x0. Directions the data determine are untouched (to
-// first order: N is orthogonal to them in the information metric only, so the
-// weight is kept small against the data).
+// every other block x - x0. Two uses: the joint estimate pins the directions
+// the data leave undetermined (a gauge; N spans only those, so the rest is
+// untouched), and the planner's estimate carries its planning prior (N
+// diagonal) so that every direction has a finite covariance.
 //
 // Parameter blocks: the rotation quaternion (4, Eigen order x, y, z, w)
 // first, then the blocks of `sizes` (position, tool offsets, radii).
-class GaugePriorError {
+class TangentPriorError {
  public:
-  GaugePriorError(const Eigen::MatrixXd& null_space, const std::vector<std::vector<double>>& anchor,
+  TangentPriorError(const Eigen::MatrixXd& null_space, const std::vector<std::vector<double>>& anchor,
                   double weight)
       : null_space_(null_space), anchor_(anchor), weight_(weight) {}
 
@@ -57,4 +57,4 @@ class GaugePriorError {
 
 }  // namespace beamcal
 
-#endif  // BEAMCAL_RESIDUALS_GAUGE_PRIOR_ERROR_H_
+#endif  // BEAMCAL_RESIDUALS_TANGENT_PRIOR_ERROR_H_

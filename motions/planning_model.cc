@@ -1,0 +1,126 @@
+#include "motions/planning_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <Eigen/Cholesky>
+
+#include "ceres/ceres.h"
+#include "glog/logging.h"
+
+namespace beamcal {
+
+PlanningModel::PlanningModel(const Session& skeleton, const PlanningPrior& prior)
+    : skeleton_(skeleton), prior_(prior) {
+  CHECK(prior.Check());
+  skeleton_.observations.clear();
+  skeleton_.truth.reset();
+  sigma_tcp_ = skeleton.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
+  for (size_t k = 0; k < skeleton.tools.size(); ++k)
+    if (!skeleton.tools[k].offset) unknown_tools_.push_back(static_cast<int>(k));
+  estimate_ = CalibrationParameters::FromSession(skeleton);
+  for (int k : unknown_tools_) estimate_.tcp_in_flange[k] = prior.tool_offset;
+  prior_mean_ = estimate_;
+  const int n = num_tangent();
+  Eigen::VectorXd inverse_sigma(n);
+  // Rotation tangent is half the angle.
+  inverse_sigma.head<2>().setConstant(2.0 / (prior.tilt_sigma_deg * kDegToRad));
+  inverse_sigma(2) = 2.0 / (prior.yaw_sigma_deg * kDegToRad);
+  inverse_sigma.segment<3>(3).setConstant(1.0 / prior.position_sigma_mm);
+  inverse_sigma.tail(n - 6).setConstant(1.0 / prior.tool_sigma_mm);
+  prior_directions_ = inverse_sigma.asDiagonal();
+  prior_information_ = prior_directions_ * prior_directions_.transpose();
+  data_information_ = Eigen::MatrixXd::Zero(n, n);
+}
+
+int PlanningModel::OffsetIndex(int tool) const {
+  for (size_t j = 0; j < unknown_tools_.size(); ++j)
+    if (unknown_tools_[j] == tool) return 6 + 3 * static_cast<int>(j);
+  return -1;
+}
+
+Status PlanningModel::Update(const Session& session) {
+  Session s = skeleton_;
+  for (const Observation& o : session.observations)
+    if (o.tcp_in_sensor) s.observations.push_back(o);
+  if (s.observations.empty()) return Status::Ok();
+  if (!started_) {
+    // The first TCP fixes the sensor position given the prior's guesses.
+    const Observation& o = s.observations.front();
+    const int k = static_cast<int>(s.FindTool(o.tool) - s.tools.data());
+    estimate_.base_from_sensor.translation =
+        o.base_from_flange * estimate_.tcp_in_flange[k] - estimate_.base_from_sensor.rotation * *o.tcp_in_sensor;
+    prior_mean_.base_from_sensor.translation = estimate_.base_from_sensor.translation;
+    started_ = true;
+  }
+  ProblemOptions options;
+  options.sigma_tcp = sigma_tcp_;
+  options.tangent_prior_directions = prior_directions_;
+  options.tangent_prior_anchor = prior_mean_;
+  CalibrationProblem problem(s, estimate_, options);
+  // Every tool of the skeleton must be in the layout, observed or not.
+  if (problem.num_tangent() != num_tangent())
+    return Status::Failed("planning: every unknown tool needs an observation before planning with it");
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::DENSE_QR;
+  solver.max_num_iterations = 50;
+  solver.function_tolerance = 1e-12;
+  solver.parameter_tolerance = 1e-12;
+  solver.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &problem.problem(), &summary);
+  if (summary.termination_type == ceres::FAILURE) return Status::NotConverged("planning estimate: " + summary.message);
+  estimate_ = problem.Parameters();
+  data_information_ = problem.Information(nullptr);
+  return Status::Ok();
+}
+
+Eigen::MatrixXd PlanningModel::TcpJacobian(const Pose& flange, int tool) const {
+  // c = R^T y, y = R_F t + p_F - p, R = Exp(2 d) R0 (tangent d):
+  // dc/dd = 2 R0^T [y]_x, dc/dp = -R0^T, dc/dt = R0^T R_F.
+  const Eigen::Matrix3d r0t = estimate_.base_from_sensor.RotationMatrix().transpose();
+  const Eigen::Vector3d y = flange * estimate_.tcp_in_flange[tool] - estimate_.base_from_sensor.translation;
+  Eigen::MatrixXd j = Eigen::MatrixXd::Zero(3, num_tangent());
+  j.block<3, 3>(0, 0) = 2.0 * r0t * Skew(y);
+  j.block<3, 3>(0, 3) = -r0t;
+  const int t = OffsetIndex(tool);
+  if (t >= 0) j.block<3, 3>(0, t) = r0t * flange.RotationMatrix();
+  return j;
+}
+
+Eigen::Vector3d PlanningModel::PredictTcp(const Pose& flange, int tool) const {
+  return estimate_.base_from_sensor.Inverse() * (flange * estimate_.tcp_in_flange[tool]);
+}
+
+Eigen::Matrix3d PlanningModel::TcpCovariance(const Pose& flange, int tool,
+                                              const Eigen::MatrixXd& information) const {
+  const Eigen::MatrixXd j = TcpJacobian(flange, tool);
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(information);
+  return j * ldlt.solve(j.transpose());
+}
+
+Eigen::MatrixXd PlanningModel::InformationOf(const Pose& flange, int tool, int locates) const {
+  const Eigen::MatrixXd j = sigma_tcp_.cwiseInverse().asDiagonal() * TcpJacobian(flange, tool);
+  return locates * (j.transpose() * j);
+}
+
+double NormQuantile95(const Eigen::Matrix3d& covariance) {
+  static const std::vector<Eigen::Vector3d> samples = [] {
+    std::mt19937_64 rng(12345);
+    std::normal_distribution<double> n(0.0, 1.0);
+    std::vector<Eigen::Vector3d> s(4000);
+    for (auto& v : s) v = Eigen::Vector3d(n(rng), n(rng), n(rng));
+    return s;
+  }();
+  const Eigen::LLT<Eigen::Matrix3d> llt(0.5 * (covariance + covariance.transpose()));
+  if (llt.info() != Eigen::Success) return INFINITY;
+  const Eigen::Matrix3d l = llt.matrixL();
+  std::vector<double> norms;
+  norms.reserve(samples.size());
+  for (const auto& v : samples) norms.push_back((l * v).norm());
+  std::nth_element(norms.begin(), norms.begin() + 3800, norms.end());
+  return norms[3800];
+}
+
+}  // namespace beamcal

@@ -1,0 +1,91 @@
+// What the planner knows between steps: a MAP estimate of the unknowns with
+// a planning prior (so every direction has a finite covariance, even before
+// the motions determine it), TCP predictions with their uncertainty, and the
+// information a located TCP at a candidate pose would add.
+#ifndef BEAMCAL_MOTIONS_PLANNING_MODEL_H_
+#define BEAMCAL_MOTIONS_PLANNING_MODEL_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/session.h"
+#include "core/status.h"
+#include "estimator/calibration_problem.h"
+
+namespace beamcal {
+
+// The planner's knowledge before the first locate. Its only use is to keep
+// predictions finite (and large) while the motions do not yet determine the
+// unknowns; it never enters a reported estimate.
+struct PlanningPrior {
+  // Tool offset in {F}: the paper's tools (150-450 mm leaning up to 45 deg)
+  // lie within about 250 mm of (0, 0, 300).
+  Eigen::Vector3d tool_offset = Eigen::Vector3d(0.0, 0.0, 300.0);
+  double tool_sigma_mm = 250.0;
+  // Sensor orientation: mounted roughly level (tilt about x_B, y_B), any yaw
+  // (about z_B).
+  double tilt_sigma_deg = 5.0;
+  double yaw_sigma_deg = 180.0;
+  double position_sigma_mm = 1000.0;
+
+  bool Check() const {
+    return tool_sigma_mm > 0.0 && tilt_sigma_deg > 0.0 && yaw_sigma_deg > 0.0 && position_sigma_mm > 0.0;
+  }
+};
+
+class PlanningModel {
+ public:
+  // `skeleton` gives the sensor (with sigma_tcp or sigma_tcp_xyz) and tools.
+  PlanningModel(const Session& skeleton, const PlanningPrior& prior);
+
+  // Re-estimates from the observations of `session` (same sensor and tools
+  // as the skeleton), starting from the current estimate.
+  Status Update(const Session& session);
+
+  const CalibrationParameters& estimate() const { return estimate_; }
+  // Information of the data alone and with the prior, tangent coordinates of
+  // CalibrationProblem (rotation tangent = half angle; every tool's offset).
+  const Eigen::MatrixXd& data_information() const { return data_information_; }
+  Eigen::MatrixXd PosteriorInformation() const { return data_information_ + prior_information_; }
+  int num_tangent() const { return 6 + 3 * static_cast<int>(unknown_tools_.size()); }
+  // Index of the first tangent coordinate of session tool `tool`'s offset,
+  // -1 for a reference tool.
+  int OffsetIndex(int tool) const;
+
+  // The TCP of tool `tool` in {S} at `flange` (estimate) and its covariance
+  // under `information` (default: the posterior).
+  Eigen::Vector3d PredictTcp(const Pose& flange, int tool) const;
+  Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool, const Eigen::MatrixXd& information) const;
+  Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool) const {
+    return TcpCovariance(flange, tool, PosteriorInformation());
+  }
+  // J^T J that `locates` located TCPs of tool `tool` at `flange` would add.
+  Eigen::MatrixXd InformationOf(const Pose& flange, int tool, int locates = 1) const;
+
+  const Eigen::Vector3d& sigma_tcp() const { return sigma_tcp_; }
+
+ private:
+  // d tcp_S / d tangent at `flange` (3 x num_tangent), unwhitened.
+  Eigen::MatrixXd TcpJacobian(const Pose& flange, int tool) const;
+
+  Session skeleton_;
+  PlanningPrior prior_;
+  Eigen::Vector3d sigma_tcp_;
+  std::vector<int> unknown_tools_;  // Session tool indices with unknown offsets.
+  CalibrationParameters estimate_;
+  CalibrationParameters prior_mean_;
+  Eigen::MatrixXd prior_directions_;  // N of the tangent prior (diagonal, 1 / sigma).
+  Eigen::MatrixXd prior_information_;
+  Eigen::MatrixXd data_information_;
+  bool started_ = false;
+};
+
+// p95 of |e| for e ~ N(0, covariance) (3x3), from a fixed set of samples
+// (deterministic).
+double NormQuantile95(const Eigen::Matrix3d& covariance);
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_MOTIONS_PLANNING_MODEL_H_

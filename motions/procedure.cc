@@ -1,0 +1,566 @@
+#include "motions/procedure.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include "estimator/closed_form.h"
+#include "estimator/motion_analysis.h"
+#include "glog/logging.h"
+
+namespace beamcal {
+
+const char* PlanKindName(PlanKind kind) { return kind == PlanKind::kPaper ? "paper" : "minimal"; }
+
+StatusOr<PlanKind> ParsePlanKind(const std::string& name) {
+  if (name == "paper") return PlanKind::kPaper;
+  if (name == "minimal") return PlanKind::kMinimal;
+  return Status::InvalidInput("unknown plan \"" + name + "\" (paper, minimal)");
+}
+
+bool ProcedureOptions::Check() const {
+  return prior.Check() && sigma_factor > 0.0 && clearance_mm >= 0.0 && travel_margin_mm >= 0.0 &&
+         max_tilt_deg > 0.0 && max_tilt_deg < 90.0 && min_search_radius_mm > 0.0 &&
+         max_search_radius_mm >= min_search_radius_mm && min_search_height_mm > 0.0 &&
+         max_search_height_mm >= min_search_height_mm && start_search_radius_mm > 0.0 &&
+         start_search_height_mm > 0.0 && translation_mm > 0.0 && first_arc_step_deg > 0.0 &&
+         arc_points >= 3 && probe_tilt_deg > 0.0 && circle_points >= 3 && target_mm > 0.0 &&
+         max_robot_poses >= 2 && max_locates_per_pose >= 1;
+}
+
+namespace {
+
+// A robot pose to visit and how often to locate the TCP there.
+struct PoseTarget {
+  Pose flange;
+  std::string stage;
+  int locates = 1;
+};
+
+// The TCP at a candidate flange pose as the planner sees it.
+struct Prediction {
+  Eigen::Vector3d tcp = Eigen::Vector3d::Zero();  // In {S}.
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d sigma = Eigen::Vector3d::Zero();
+  bool feasible = false;
+  std::string why;  // When not feasible.
+};
+
+Pose RotatedAbout(const Pose& flange, const Eigen::Matrix3d& rotation, const Eigen::Vector3d& point_in_base) {
+  // x -> Q (x - c) + c applied to the flange frame.
+  return Pose(Eigen::Quaterniond(rotation) * flange.rotation,
+              rotation * (flange.translation - point_in_base) + point_in_base);
+}
+
+Eigen::Matrix3d AxisAngle(const Eigen::Vector3d& axis, double angle_deg) {
+  return Eigen::AngleAxisd(angle_deg * kDegToRad, axis.normalized()).toRotationMatrix();
+}
+
+class Executor {
+ public:
+  Executor(Cell* cell, const Session& skeleton, const ProcedureOptions& options)
+      : cell_(cell), options_(options), model_(skeleton, options.prior) {
+    result_.session = skeleton;
+    result_.session.observations.clear();
+    tool_ = 0;
+    for (size_t k = 0; k < skeleton.tools.size(); ++k)
+      if (!skeleton.tools[k].offset) {
+        tool_ = static_cast<int>(k);
+        break;
+      }
+    radius_ = skeleton.tools[tool_].radius + 0.5 * skeleton.sensor.beam_width;
+  }
+
+  const PlanningModel& model() const { return model_; }
+  ProcedureResult& result() { return result_; }
+  int tool() const { return tool_; }
+  int poses() const { return result_.robot_poses; }
+  const Pose& flange() const { return flange_; }
+  const Observation& first() const { return result_.session.observations.front(); }
+  const Session& session() const { return result_.session; }
+
+  Prediction Predict(const Pose& flange) const {
+    Prediction p;
+    p.tcp = model_.PredictTcp(flange, tool_);
+    p.covariance = model_.TcpCovariance(flange, tool_);
+    p.sigma = p.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+    const double k = options_.sigma_factor;
+    const Travel& travel = result_.session.sensor.travel;
+    const double margin = options_.travel_margin_mm;
+    // Tilt of the shank (TCP -> flange origin) from the sensor's z axis.
+    const Eigen::Vector3d shank_in_base = flange.translation - flange * model_.estimate().tcp_in_flange[tool_];
+    const Eigen::Vector3d shank =
+        model_.estimate().base_from_sensor.rotation.conjugate() * shank_in_base.normalized();
+    const double tilt = std::acos(std::clamp(shank.z(), -1.0, 1.0)) * kRadToDeg;
+    const double planar = k * std::max(p.sigma.x(), p.sigma.y());
+    if (tilt > options_.max_tilt_deg) {
+      p.why = "the tool would lean " + std::to_string(tilt) + " deg from the sensor's z axis";
+    } else if (p.tcp.x() - k * p.sigma.x() < travel.x.min + margin || p.tcp.x() + k * p.sigma.x() > travel.x.max - margin ||
+               p.tcp.y() - k * p.sigma.y() < travel.y.min + margin || p.tcp.y() + k * p.sigma.y() > travel.y.max - margin) {
+      p.why = "the TCP could leave the planar travel";
+    } else if (LoweredZ(p) < travel.z.min || p.tcp.z() - radius_ + k * p.sigma.z() > travel.z.max) {
+      p.why = "the TCP height is outside what the z travel can reach";
+    } else if (planar > options_.max_search_radius_mm) {
+      p.why = "the TCP is predicted only to " + std::to_string(planar) + " mm (k sigma) planar";
+    } else if (k * p.sigma.z() + options_.clearance_mm > options_.max_search_height_mm) {
+      p.why = "the TCP height is predicted only to " + std::to_string(k * p.sigma.z()) + " mm (k sigma)";
+    } else {
+      p.feasible = true;
+    }
+    return p;
+  }
+
+  // The first locate, where the cell starts: a blind search.
+  Status LocateStart() {
+    flange_ = cell_->FlangePose();
+    LocateRequest request;
+    request.search_radius_mm = options_.start_search_radius_mm;
+    request.search_height_mm = options_.start_search_height_mm;
+    request.two_way = options_.two_way;
+    ++result_.robot_poses;
+    Prediction none;
+    return LocateAndRecord(request, "start", none, /*check_innovation=*/false);
+  }
+
+  Status Execute(const PoseTarget& target) {
+    const Prediction p = Predict(target.flange);
+    if (!p.feasible) return Status::Failed("planned " + target.stage + " pose refused before the move: " + p.why);
+    // Lower the beam plane below both the tool where it is and where it goes,
+    // by k sigma of the prediction (the paper's Fig. 12 rule), then bring R's
+    // origin under the predicted TCP.
+    SensorAxes q = cell_->Axes();
+    const Eigen::Vector3d here = model_.PredictTcp(flange_, tool_);
+    const double z_low = std::min({LoweredZ(p), here.z() - radius_ - options_.clearance_mm, q.z});
+    q.z = std::max(z_low, result_.session.sensor.travel.z.min);
+    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
+    q.x = p.tcp.x();
+    q.y = p.tcp.y();
+    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
+    const Status moved = cell_->MoveFlange(target.flange);
+    if (!moved.ok()) return moved.WithPrefix("the cell refused the " + target.stage + " move");
+    flange_ = target.flange;
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kMoveFlange;
+    step.stage = target.stage;
+    step.flange = target.flange;
+    result_.steps.push_back(step);
+    ++result_.robot_poses;
+
+    const double k = options_.sigma_factor;
+    LocateRequest request;
+    request.expected_tcp_in_sensor = p.tcp;
+    request.search_radius_mm = std::clamp(k * std::max(p.sigma.x(), p.sigma.y()) + 0.5,
+                                          options_.min_search_radius_mm, options_.max_search_radius_mm);
+    request.search_height_mm = std::clamp(k * p.sigma.z() + options_.clearance_mm + 1.0,
+                                          options_.min_search_height_mm, options_.max_search_height_mm);
+    request.two_way = options_.two_way;
+    for (int i = 0; i < target.locates; ++i) {
+      BEAMCAL_RETURN_IF_ERROR(LocateAndRecord(request, target.stage, p, /*check_innovation=*/i == 0));
+      // Repeats start from where the TCP was found.
+      request.expected_tcp_in_sensor = *result_.session.observations.back().tcp_in_sensor;
+      request.search_radius_mm = options_.min_search_radius_mm;
+      request.search_height_mm = options_.min_search_height_mm;
+    }
+    return Status::Ok();
+  }
+
+  void Finish() {
+    result_.cycle_time_s = cell_->ElapsedSeconds();
+    result_.estimate = model_.estimate();
+    const Eigen::MatrixXd& info = model_.data_information();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info);
+    if (eig.eigenvalues().minCoeff() > 1e-12 * std::max(1.0, eig.eigenvalues().maxCoeff())) {
+      result_.predicted_covariance = info.inverse();
+      const int t = model_.OffsetIndex(tool_);
+      result_.predicted_tool_p95_mm =
+          t >= 0 ? NormQuantile95(result_.predicted_covariance.block<3, 3>(t, t)) : 0.0;
+    } else {
+      result_.predicted_tool_p95_mm = INFINITY;
+    }
+  }
+
+  // Predicted p95 of |dt| with `extra` information added to the data's.
+  double ToolP95(const Eigen::MatrixXd& extra) const {
+    const Eigen::MatrixXd info = model_.data_information() + extra;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info);
+    if (!(eig.eigenvalues().minCoeff() > 1e-9 * std::max(1.0, eig.eigenvalues().maxCoeff()))) return INFINITY;
+    const int t = model_.OffsetIndex(tool_);
+    return NormQuantile95(info.inverse().block<3, 3>(t, t));
+  }
+
+ private:
+  // Whether predictions are in their linear regime: with the sensor rotation
+  // known to a few degrees the second-order terms of a move are negligible
+  // against its predicted sigma (before the first translation the yaw is
+  // unknown and they are not).
+  bool Linear() const {
+    const Eigen::MatrixXd info = model_.PosteriorInformation();
+    const Eigen::Matrix3d rotation = 4.0 * info.inverse().topLeftCorner<3, 3>();  // Full angles.
+    return std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(rotation).eigenvalues().maxCoeff()) <
+           3.0 * kDegToRad;
+  }
+
+  double LoweredZ(const Prediction& p) const {
+    return p.tcp.z() - radius_ - options_.clearance_mm - options_.sigma_factor * p.sigma.z();
+  }
+
+  Status MoveSensor(const SensorAxes& q, const std::string& stage) {
+    const SensorAxes now = cell_->Axes();
+    if (now.x == q.x && now.y == q.y && now.z == q.z && now.theta_deg == q.theta_deg) return Status::Ok();
+    BEAMCAL_RETURN_IF_ERROR(cell_->MoveAxes(q).WithPrefix("sensor move before the " + stage + " pose"));
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kMoveSensor;
+    step.stage = stage;
+    step.axes = q;
+    result_.steps.push_back(step);
+    return Status::Ok();
+  }
+
+  Status LocateAndRecord(const LocateRequest& request, const std::string& stage, const Prediction& p,
+                         bool check_innovation) {
+    const LocateResult located = cell_->Locate(request);
+    if (!located.ok()) return Status::Failed("locating the TCP at the " + stage + " pose: " + located.message);
+    ++result_.locates;
+    const Eigen::Vector3d innovation = located.tcp_in_sensor - p.tcp;
+    if (check_innovation && Linear()) {
+      // A TCP far outside its prediction means the estimate is wrong: stop
+      // before the next move relies on it.
+      const Eigen::Matrix3d s =
+          p.covariance + model_.sigma_tcp().cwiseAbs2().asDiagonal().toDenseMatrix();
+      const double d2 = innovation.dot(s.ldlt().solve(innovation));
+      const double limit = options_.sigma_factor + 2.0;
+      if (d2 > limit * limit * 3.0)
+        return Status::Failed("the TCP was located " + std::to_string(innovation.norm()) +
+                              " mm from its prediction at the " + stage +
+                              " pose, beyond what the estimate allows: stopping before the next move");
+    }
+    Observation o;
+    o.id = stage + "-" + std::to_string(result_.session.observations.size());
+    o.tool = result_.session.tools[tool_].name;
+    o.stage = stage;
+    o.base_from_flange = flange_;
+    o.axes = located.axes;
+    o.tcp_in_sensor = located.tcp_in_sensor;
+    o.edges = located.edges;
+    result_.session.observations.push_back(o);
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kLocate;
+    step.stage = stage;
+    step.flange = flange_;
+    step.axes = located.axes;
+    step.predicted_tcp = p.tcp;
+    step.predicted_sigma = p.sigma;
+    step.located_tcp = located.tcp_in_sensor;
+    step.duration_s = located.duration_s;
+    result_.steps.push_back(step);
+    return model_.Update(result_.session);
+  }
+
+  Cell* cell_;
+  const ProcedureOptions options_;
+  PlanningModel model_;
+  ProcedureResult result_;
+  int tool_ = 0;
+  double radius_ = 0.0;
+  Pose flange_;
+};
+
+// Plans the next pose from the executor's state; nullopt when done.
+class Strategy {
+ public:
+  virtual ~Strategy() = default;
+  virtual StatusOr<std::optional<PoseTarget>> Next(const Executor& e) = 0;
+};
+
+// The largest of `steps` (tried in order) whose pose make(step) is feasible.
+template <typename Make>
+std::optional<PoseTarget> FirstFeasible(const Executor& e, const std::vector<double>& steps, Make make,
+                                        const std::string& stage) {
+  for (double s : steps) {
+    const Pose pose = make(s);
+    if (e.Predict(pose).feasible) return PoseTarget{pose, stage, 1};
+  }
+  return std::nullopt;
+}
+
+std::vector<double> Shrinking(double first, double smallest) {
+  std::vector<double> s;
+  for (double v = first; v >= smallest * 0.999; v *= 0.6) s.push_back(v);
+  return s;
+}
+
+class PaperPlan : public Strategy {
+ public:
+  explicit PaperPlan(const ProcedureOptions& options) : options_(options) {}
+
+  StatusOr<std::optional<PoseTarget>> Next(const Executor& e) override {
+    const Pose& now = e.flange();
+    switch (phase_) {
+      case Phase::kTilt:
+      case Phase::kRotate: {
+        // Planar translation in the xz-plane of {B}, then axial along y_B.
+        // While the sensor's yaw is unknown a full translation cannot be
+        // predicted well enough: a shorter one along the same direction
+        // comes first, and the full one is tried again after it.
+        const bool tilt = phase_ == Phase::kTilt;
+        const Eigen::Vector3d direction = tilt ? Eigen::Vector3d(0.8, 0.0, 0.6) : Eigen::Vector3d::UnitY();
+        auto target = FirstFeasible(e, Shrinking(options_.translation_mm, 1.0), [&](double s) {
+          return Pose(now.rotation, now.translation + s * direction);
+        }, tilt ? "tilt" : "rotate");
+        if (!target) return Fail(tilt ? "planar translation" : "axial translation", e, now);
+        const bool full = (target->flange.translation - now.translation).norm() >= 0.999 * options_.translation_mm;
+        if (full || ++probes_ > 3) {
+          phase_ = tilt ? Phase::kRotate : Phase::kArcFirst;
+          probes_ = 0;
+        }
+        return std::optional<PoseTarget>(target);
+      }
+      case Phase::kArcFirst: {
+        arc_center_ = now;
+        auto target = FirstFeasible(e, Shrinking(options_.first_arc_step_deg, 0.2),
+                                    [&](double a) { return ArcPose(a); }, "arc");
+        if (!target) return Fail("first arc step", e, now);
+        done_angles_ = {0.0, AngleOf(target->flange)};
+        phase_ = Phase::kArc;
+        return std::optional<PoseTarget>(target);
+      }
+      case Phase::kArc: {
+        if (!arc_planned_) PlanArc(e);
+        while (arc_next_ < arc_angles_.size()) {
+          const double a = arc_angles_[arc_next_++];
+          const Pose pose = ArcPose(a);
+          if (e.Predict(pose).feasible) return std::optional<PoseTarget>(PoseTarget{pose, "arc", 1});
+        }
+        phase_ = Phase::kProbe;
+        return Next(e);
+      }
+      case Phase::kProbe:
+      case Phase::kReorient: {
+        // Rotate the flange about the estimated TCP until the tool hangs
+        // vertical, and bring the TCP to the middle of the travel. The first
+        // step is small: before it, t_z is known only as well as the prior.
+        const bool probe = phase_ == Phase::kProbe;
+        const CalibrationParameters& x = e.model().estimate();
+        const Eigen::Vector3d tool = ReorientationTool(e);
+        const Eigen::Vector3d tool_in_base = now.rotation * tool;
+        const Eigen::Vector3d down = -Eigen::Vector3d::UnitZ();
+        const double full_deg = std::acos(std::clamp(tool_in_base.normalized().dot(down), -1.0, 1.0)) * kRadToDeg;
+        Eigen::Vector3d axis = tool_in_base.cross(down);
+        if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitX();
+        const Eigen::Vector3d tcp_in_base = now * tool;
+        Eigen::Vector3d centre = x.base_from_sensor.Inverse() * tcp_in_base;
+        centre.x() = 0.0;
+        centre.y() = 0.0;
+        const Eigen::Vector3d shift = x.base_from_sensor * centre - tcp_in_base;
+        auto make = [&](double angle) {
+          Pose p = RotatedAbout(now, AxisAngle(axis, angle), tcp_in_base);
+          p.translation += shift * (probe ? 0.0 : 1.0);
+          return p;
+        };
+        std::optional<PoseTarget> target;
+        if (probe) {
+          target = FirstFeasible(e, Shrinking(std::min(options_.probe_tilt_deg, full_deg), 0.2), make, "reorient");
+        } else {
+          target = FirstFeasible(e, {full_deg}, make, "reorient");
+        }
+        if (!target) return Fail(probe ? "first reorientation step" : "reorientation", e, now);
+        phase_ = probe ? Phase::kReorient : Phase::kCircle;
+        return std::optional<PoseTarget>(target);
+      }
+      case Phase::kCircle: {
+        if (circle_next_ == 0) circle_center_ = now;
+        while (++circle_next_ < options_.circle_points) {
+          const double a = 360.0 * circle_next_ / options_.circle_points;
+          const Pose pose(Eigen::Quaterniond(RotZ(a * kDegToRad)) * circle_center_.rotation,
+                          circle_center_.translation);
+          if (e.Predict(pose).feasible) return std::optional<PoseTarget>(PoseTarget{pose, "circle", 1});
+        }
+        phase_ = Phase::kDone;
+        return std::optional<PoseTarget>();
+      }
+      case Phase::kDone:
+        break;
+    }
+    return std::optional<PoseTarget>();
+  }
+
+ private:
+  enum class Phase { kTilt, kRotate, kArcFirst, kArc, kProbe, kReorient, kCircle, kDone };
+
+  Pose ArcPose(double angle_deg) const {
+    return Pose(Eigen::Quaterniond(RotZ(angle_deg * kDegToRad)) * arc_center_.rotation, arc_center_.translation);
+  }
+  double AngleOf(const Pose& p) const {
+    return LogSO3((p.rotation * arc_center_.rotation.conjugate()).toRotationMatrix()).z() * kRadToDeg;
+  }
+
+  // The arc as wide as the travel allows: the angles whose predicted TCP is
+  // feasible, found outwards in small steps, then spread evenly.
+  void PlanArc(const Executor& e) {
+    arc_planned_ = true;
+    constexpr double kStep = 0.25, kLimit = 90.0;
+    double hi = done_angles_.back(), lo = 0.0;
+    while (hi + kStep <= kLimit && e.Predict(ArcPose(hi + kStep)).feasible) hi += kStep;
+    while (lo - kStep >= -kLimit && e.Predict(ArcPose(lo - kStep)).feasible) lo -= kStep;
+    const int n = options_.arc_points;
+    std::vector<double> up, down;
+    for (int i = 0; i < n; ++i) {
+      const double a = lo + (hi - lo) * i / (n - 1);
+      bool near_done = false;
+      for (double d : done_angles_) near_done = near_done || std::abs(a - d) < 0.5 * (hi - lo) / (n - 1);
+      if (near_done) continue;
+      (a > 0.0 ? up : down).push_back(a);
+    }
+    // Up from the current angle to the top, then the negative side from its
+    // far end back towards zero.
+    std::sort(up.begin(), up.end());
+    std::sort(down.begin(), down.end());
+    arc_angles_ = up;
+    arc_angles_.insert(arc_angles_.end(), down.begin(), down.end());
+  }
+
+  // The tool offset the reorientation aims with: the planner's estimate, or
+  // (the paper's iteration) its planar part in {B} from the first arc's
+  // Kasa fit, at that arc's orientation.
+  Eigen::Vector3d ReorientationTool(const Executor& e) const {
+    const Eigen::Vector3d planned = e.model().estimate().tcp_in_flange[e.tool()];
+    if (!options_.reorient_from_first_arc) return planned;
+    const Session& s = e.session();
+    const MotionSummary motions = AnalyzeMotions(s);
+    ClosedFormOptions cf;
+    cf.circle_fit.method = CircleFitMethod::kKasa;
+    const StatusOr<RotationStage> rotation = EstimateSensorRotation(s, motions, cf);
+    const ToolMotions* tool = motions.Find(s.tools[e.tool()].name);
+    if (!rotation.ok() || !tool) return planned;
+    for (size_t i = 0; i < tool->arcs.size(); ++i) {
+      const StatusOr<ArcStage> arc =
+          EstimateArc(s, *tool, static_cast<int>(i), rotation->base_from_sensor_rotation, cf);
+      if (!arc.ok()) continue;
+      Eigen::Vector3d in_base = arc->reference_flange_rotation * planned;
+      in_base.head<2>() = arc->tcp_in_base_xy;
+      return arc->reference_flange_rotation.conjugate() * in_base;
+    }
+    return planned;
+  }
+
+  static Status Fail(const std::string& what, const Executor& e, const Pose& now) {
+    const Prediction p = e.Predict(now);
+    return Status::Failed("the paper plan found no feasible " + what +
+                          " from the current pose (the TCP is predicted at " + std::to_string(p.tcp.x()) + ", " +
+                          std::to_string(p.tcp.y()) + ", " + std::to_string(p.tcp.z()) + " in {S})");
+  }
+
+  const ProcedureOptions options_;
+  Phase phase_ = Phase::kTilt;
+  int probes_ = 0;
+  Pose arc_center_;
+  std::vector<double> done_angles_;
+  std::vector<double> arc_angles_;
+  size_t arc_next_ = 0;
+  bool arc_planned_ = false;
+  Pose circle_center_;
+  int circle_next_ = 0;
+};
+
+// Greedy D-optimal design: among candidate poses (rotations of the start
+// orientation about horizontal and vertical axes through the estimated TCP,
+// with the TCP moved about inside the sensor), the feasible one that most
+// increases log det of the information. While the tool is poorly known only
+// small rotations are feasible (their TCP prediction must fit the locate's
+// search), so the first moves are small by themselves. Once the data
+// determine everything, each pose gets as many locates as the target needs.
+class MinimalPlan : public Strategy {
+ public:
+  explicit MinimalPlan(const ProcedureOptions& options) : options_(options) {}
+
+  StatusOr<std::optional<PoseTarget>> Next(const Executor& e) override {
+    if (e.poses() >= options_.max_robot_poses) return std::optional<PoseTarget>();
+    if (e.ToolP95(Eigen::MatrixXd::Zero(e.model().num_tangent(), e.model().num_tangent())) <= options_.target_mm)
+      return std::optional<PoseTarget>();
+    const CalibrationParameters& x = e.model().estimate();
+    const Observation& first = e.first();
+    const Eigen::Vector3d start_tcp = *first.tcp_in_sensor;
+    const Eigen::MatrixXd posterior = e.model().PosteriorInformation();
+    const double base_logdet = LogDet(posterior);
+
+    static const Eigen::Vector3d kAxes[] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
+                                            Eigen::Vector3d(1, 1, 0).normalized(), Eigen::Vector3d(1, -1, 0).normalized(),
+                                            Eigen::Vector3d::UnitZ()};
+    static const double kAngles[] = {1, -1, 2, -2, 4, -4, 8, -8, 15, -15, 25, -25, 35, -35};
+    static const Eigen::Vector3d kMoves[] = {Eigen::Vector3d::Zero(),   Eigen::Vector3d(15, 0, 0), Eigen::Vector3d(-15, 0, 0),
+                                             Eigen::Vector3d(0, 15, 0), Eigen::Vector3d(0, -15, 0), Eigen::Vector3d(0, 0, 15)};
+    std::optional<Pose> best;
+    double best_score = -INFINITY;
+    for (const Eigen::Vector3d& axis : kAxes)
+      for (double angle : kAngles)
+        for (const Eigen::Vector3d& move : kMoves) {
+          const Eigen::Quaterniond rotation(AxisAngle(axis, angle) * first.base_from_flange.RotationMatrix());
+          const Eigen::Vector3d tcp_in_base = x.base_from_sensor * (start_tcp + move);
+          const Pose pose(rotation, tcp_in_base - rotation * x.tcp_in_flange[e.tool()]);
+          if (!e.Predict(pose).feasible) continue;
+          const double score = LogDet(posterior + e.model().InformationOf(pose, e.tool())) - base_logdet;
+          if (score > best_score) {
+            best_score = score;
+            best = pose;
+          }
+        }
+    if (!best) return Status::Failed("the minimal plan found no feasible candidate pose");
+
+    // Locates at this pose: one while the data do not yet determine the tool;
+    // then the fewest that reach the target now, or a share of the budget.
+    int locates = 1;
+    const int n = e.model().num_tangent();
+    if (std::isfinite(e.ToolP95(Eigen::MatrixXd::Zero(n, n)))) {
+      const bool last = e.poses() + 1 >= options_.max_robot_poses;
+      locates = last ? options_.max_locates_per_pose : std::max(1, options_.max_locates_per_pose / 2);
+      for (int k = 1; k <= options_.max_locates_per_pose; ++k)
+        if (e.ToolP95(e.model().InformationOf(*best, e.tool(), k)) <= options_.target_mm) {
+          locates = k;
+          break;
+        }
+    }
+    const bool determined = std::isfinite(e.ToolP95(Eigen::MatrixXd::Zero(n, n)));
+    return std::optional<PoseTarget>(PoseTarget{*best, determined ? "precision" : "discover", locates});
+  }
+
+ private:
+  static double LogDet(const Eigen::MatrixXd& m) {
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(m);
+    return ldlt.vectorD().array().max(1e-300).log().sum();
+  }
+
+  const ProcedureOptions options_;
+};
+
+}  // namespace
+
+ProcedureResult RunProcedure(Cell* cell, const Session& skeleton, const ProcedureOptions& options) {
+  CHECK(options.Check());
+  Executor executor(cell, skeleton, options);
+  std::unique_ptr<Strategy> strategy;
+  if (options.plan == PlanKind::kPaper) {
+    strategy = std::make_unique<PaperPlan>(options);
+  } else {
+    strategy = std::make_unique<MinimalPlan>(options);
+  }
+  Status status = executor.LocateStart();
+  while (status.ok()) {
+    StatusOr<std::optional<PoseTarget>> next = strategy->Next(executor);
+    if (!next.ok()) {
+      status = next.status();
+      break;
+    }
+    if (!next->has_value()) break;
+    status = executor.Execute(**next);
+  }
+  executor.Finish();
+  ProcedureResult result = std::move(executor.result());
+  result.status = status;
+  return result;
+}
+
+}  // namespace beamcal

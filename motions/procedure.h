@@ -1,0 +1,115 @@
+// The adaptive calibration procedure (DESIGN.md, "Motion planner"): plan a
+// robot pose from the estimate so far, check it against the constraints,
+// execute it on a Cell (lower the sensor, move the flange, locate the TCP),
+// re-estimate, and plan the next.
+//
+// Two plans: the paper's sequence (start, planar translation, axial
+// translation, arc about the vertical through the flange origin as wide as
+// the travel allows, reorientation with the tool vertical, small full
+// circle) and a minimal sequence (the fewest robot poses, chosen D-optimally
+// from candidate poses under the constraints, that determine every unknown
+// without a height prior and reach a target precision).
+#ifndef BEAMCAL_MOTIONS_PROCEDURE_H_
+#define BEAMCAL_MOTIONS_PROCEDURE_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/cell.h"
+#include "core/session.h"
+#include "core/status.h"
+#include "motions/planning_model.h"
+
+namespace beamcal {
+
+enum class PlanKind { kPaper, kMinimal };
+const char* PlanKindName(PlanKind kind);  // "paper", "minimal".
+StatusOr<PlanKind> ParsePlanKind(const std::string& name);
+
+struct ProcedureOptions {
+  PlanKind plan = PlanKind::kPaper;
+  PlanningPrior prior;
+  // Predictions are trusted to this many sigma: a pose is planned only if
+  // its TCP's k-sigma region stays inside the travel and the locate's
+  // search, the sensor is lowered by k sigma before each robot move (the
+  // paper's Fig. 12 rule, from the covariance), and a located TCP further
+  // than k + 2 sigma from its prediction stops the procedure.
+  double sigma_factor = 3.0;
+  // The beam plane goes this far below the predicted ball bottom (plus k
+  // sigma) before a robot move, mm.
+  double clearance_mm = 3.0;
+  // The TCP is kept this far inside the planar travel, mm.
+  double travel_margin_mm = 2.0;
+  // Largest tilt of the tool's shank from the sensor's z axis; the locate
+  // routine's planar scans touch only the ball up to asin(0.9) = 64 deg.
+  double max_tilt_deg = 55.0;
+  // The locate routine's search around the prediction: at least / at most.
+  double min_search_radius_mm = 1.0;
+  double max_search_radius_mm = 20.0;
+  double min_search_height_mm = 5.0;
+  double max_search_height_mm = 40.0;
+  // The first locate's search (the TCP placed by hand near the crossing).
+  double start_search_radius_mm = 20.0;
+  double start_search_height_mm = 30.0;
+  bool two_way = false;  // Scan each way twice.
+
+  // Paper plan.
+  double translation_mm = 25.0;    // Planar and axial translations.
+  double first_arc_step_deg = 2.0;
+  int arc_points = 8;              // Including the pose before the arc.
+  double probe_tilt_deg = 3.0;     // First step of the reorientation, to learn t_z.
+  // The paper's iteration: the reorientation makes the tool vertical as the
+  // first arc's circle fit (Kasa, equations 7-10) sees it, so the small
+  // circle's radius is that fit's planar error. False: as the planner's
+  // estimate of everything so far sees it (a smaller circle).
+  bool reorient_from_first_arc = true;
+  int circle_points = 8;           // Of the small full circle.
+
+  // Minimal plan.
+  double target_mm = 0.02;   // p95 of the predicted tool offset error |dt|.
+  int max_robot_poses = 8;
+  int max_locates_per_pose = 8;
+
+  bool Check() const;
+};
+
+// One executed operation, for the plan file and the logs.
+struct ExecutedStep {
+  enum class Kind { kMoveSensor, kMoveFlange, kLocate };
+  Kind kind = Kind::kLocate;
+  std::string stage;
+  Pose flange;             // kMoveFlange, kLocate: the flange pose.
+  SensorAxes axes;         // kMoveSensor: target; kLocate: where the TCP was located.
+  Eigen::Vector3d predicted_tcp = Eigen::Vector3d::Zero();  // kLocate: in {S}.
+  Eigen::Vector3d predicted_sigma = Eigen::Vector3d::Zero();  // 1-sigma per axis.
+  Eigen::Vector3d located_tcp = Eigen::Vector3d::Zero();
+  double duration_s = 0.0;
+};
+
+struct ProcedureResult {
+  Session session;  // The skeleton with every successful observation.
+  std::vector<ExecutedStep> steps;
+  int robot_poses = 0;  // Flange poses at which the TCP was located.
+  int locates = 0;
+  double cycle_time_s = 0.0;
+  // The planner's final estimate and the covariance of its data alone
+  // (tangent coordinates of CalibrationProblem: rotation tangent = half
+  // angle), i.e. the predicted precision of the plan.
+  CalibrationParameters estimate;
+  Eigen::MatrixXd predicted_covariance;
+  // p95 of the predicted |dt| of the first unknown tool.
+  double predicted_tool_p95_mm = 0.0;
+  // Ok, or why the procedure stopped early (the session so far is valid).
+  Status status;
+};
+
+// Runs `options.plan` on `cell`, starting where the cell is: the first tool
+// mounted, its TCP near the beam crossing. `skeleton` is the session header
+// (sensor with sigma_tcp_xyz, tools); the result's session extends it.
+ProcedureResult RunProcedure(Cell* cell, const Session& skeleton, const ProcedureOptions& options);
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_MOTIONS_PROCEDURE_H_
