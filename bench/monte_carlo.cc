@@ -278,16 +278,21 @@ MethodSummary Summarize(const std::vector<TrialRecord>& records) {
 
 BenchResult RunBench(const std::vector<BenchScenario>& scenarios, const BenchOptions& options) {
   CHECK(options.Check());
-  const int per = options.trials;
-  const int total = static_cast<int>(scenarios.size()) * per;
+  // Work items: (scenario, trial), in scenario order.
+  std::vector<std::pair<int, int>> items;
+  for (size_t i = 0; i < scenarios.size(); ++i) {
+    const int n = scenarios[i].trials > 0 ? scenarios[i].trials : options.trials;
+    for (int t = 0; t < n; ++t) items.emplace_back(static_cast<int>(i), t);
+  }
+  const int total = static_cast<int>(items.size());
   std::vector<std::vector<TrialRecord>> by_item(total);
   std::atomic<int> next{0};
   std::atomic<int> done{0};
   std::mutex progress_mutex;
   auto work = [&]() {
     for (int item = next++; item < total; item = next++) {
-      const BenchScenario& scenario = scenarios[item / per];
-      const int trial = item % per;
+      const BenchScenario& scenario = scenarios[items[item].first];
+      const int trial = items[item].second;
       by_item[item] = RunTrial(scenario, trial, TrialSeed(options.seed, scenario.name, trial), options);
       const int finished = ++done;
       if (options.progress) {

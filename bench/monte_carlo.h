@@ -35,6 +35,7 @@ struct BenchScenario {
   std::string name;  // "paper", "random", "noise-0.003", "spurious", ...
   SessionSource source;
   double sigma_edge = 0.01;  // For the ratio-versus-noise plot.
+  int trials = 0;            // 0: BenchOptions::trials.
 };
 
 struct BenchOptions {

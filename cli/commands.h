@@ -10,6 +10,10 @@ namespace beamcal::cli {
 
 int RunValidate();
 int RunEstimate();
+int RunSimulate();
+int RunPlan();
+int RunDemo();
+int RunBench();
 
 // Prints "beamcal: <message>" on stderr and returns the status' exit code.
 int Fail(const Status& status);

@@ -18,5 +18,8 @@ DECLARE_double(sigma_edge);
 DECLARE_double(target_mm);
 DECLARE_int32(trials);
 DECLARE_bool(plots);
+DECLARE_bool(two_way);
+DECLARE_double(spurious);
+DECLARE_double(latency_ms);
 
 #endif  // BEAMCAL_CLI_FLAGS_H_

@@ -13,6 +13,11 @@ namespace beamcal::cli {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
+      {"demo",
+       "Simulates the paper's scenario with the paper's sequence, estimates it with every method and "
+       "prints truth, estimates, errors, robot moves and cycle time side by side.",
+       {"seed", "sigma_edge"},
+       RunDemo},
       {"validate",
        "Reads and checks a session; prints what it holds, the motions it contains and which "
        "unknowns they determine.",
@@ -24,6 +29,21 @@ const std::vector<Command>& Commands() {
        "'-' for stdout) only on success.",
        {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "threads"},
        RunEstimate},
+      {"simulate",
+       "Runs the adaptive procedure with a plan on the simulated cell and writes the session "
+       "(--sigma-edge=0: noise-free).",
+       {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "spurious", "latency_ms", "out"},
+       RunSimulate},
+      {"plan",
+       "Writes the motion plan (robot poses, sensor operations, predicted precision) as JSON: the "
+       "nominal run of the adaptive procedure, its precision predicted for --sigma-edge.",
+       {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "out"},
+       RunPlan},
+      {"bench",
+       "Monte Carlo comparison of the methods on simulated sessions: prints a Markdown table, writes "
+       "DIR/summary.csv, DIR/trials.csv, DIR/report.md and PNG plots.",
+       {"scenario", "trials", "seed", "threads", "plots", "out"},
+       RunBench},
   };
   return commands;
 }

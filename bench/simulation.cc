@@ -1,0 +1,34 @@
+#include "bench/simulation.h"
+
+#include <random>
+
+#include "glog/logging.h"
+
+namespace beamcal {
+
+StatusOr<SimulationRun> Simulate(const SimulationOptions& options) {
+  CHECK(options.Check());
+  std::mt19937_64 rng(options.seed);
+  SimulationRun run;
+  run.scenario = options.scenario == "paper" ? PaperScenario(options.sigma_edge)
+                                             : RandomScenario(&rng, options.sigma_edge);
+  Scenario simulated = run.scenario;
+  if (options.noise_free) simulated.sensor.sigma_edge.reset();
+  StatusOr<std::unique_ptr<SimulatedCell>> cell = SimulatedCell::Create(simulated, options.cell, &rng);
+  if (!cell.ok()) return cell.status();
+  Session skeleton = (*cell)->SessionSkeleton(options.procedure.two_way);
+  if (run.scenario.sensor.sigma_edge) {
+    skeleton.sensor.sigma_edge = run.scenario.sensor.sigma_edge;
+    skeleton.sensor.sigma_tcp_xyz = PredictedTcpSigma(run.scenario.sensor, *run.scenario.sensor.sigma_edge,
+                                                      options.procedure.two_way, options.cell.locate);
+  }
+  run.procedure = RunProcedure(cell->get(), skeleton, options.procedure);
+  run.trial.session = run.procedure.session;
+  run.trial.session.truth = skeleton.truth;
+  run.trial.robot_poses = run.procedure.robot_poses;
+  run.trial.locates = run.procedure.locates;
+  run.trial.cycle_time_s = run.procedure.cycle_time_s;
+  return run;
+}
+
+}  // namespace beamcal

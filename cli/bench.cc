@@ -1,0 +1,106 @@
+// beamcal bench --scenario=paper|random|all --trials=N --seed=S --out=DIR
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+
+#include "bench/arc_sweep.h"
+#include "bench/monte_carlo.h"
+#include "bench/report.h"
+#include "bench/simulation.h"
+#include "cli/commands.h"
+#include "cli/flags.h"
+#include "cli/format_util.h"
+#include "sim/locate.h"
+
+namespace beamcal::cli {
+namespace {
+
+BenchScenario Scenario(const std::string& name, const std::string& cell, PlanKind plan, double sigma_edge,
+                       double spurious, int trials) {
+  BenchScenario s;
+  s.name = name;
+  s.sigma_edge = sigma_edge;
+  s.trials = trials;
+  s.source = [cell, plan, sigma_edge, spurious](uint64_t seed) -> StatusOr<TrialSession> {
+    SimulationOptions o;
+    o.scenario = cell;
+    o.seed = seed;
+    o.sigma_edge = sigma_edge;
+    o.procedure.plan = plan;
+    o.cell.spurious_probability = spurious;
+    StatusOr<SimulationRun> run = Simulate(o);
+    if (!run.ok()) return run.status();
+    if (!run->procedure.status.ok()) return run->procedure.status;
+    return run->trial;
+  };
+  return s;
+}
+
+}  // namespace
+
+int RunBench() {
+  if (FLAGS_out.empty()) return Fail(Status::InvalidInput("bench needs --out=DIR"));
+  if (FLAGS_trials < 1 || FLAGS_trials > 10000000) return Fail(Status::InvalidInput("--trials: 1 to 10000000"));
+  const std::string which = FLAGS_scenario;
+  if (which != "paper" && which != "random" && which != "all")
+    return Fail(Status::InvalidInput("--scenario: \"" + which + "\" is not one of paper, random, all"));
+  std::error_code ec;
+  if (std::filesystem::exists(FLAGS_out, ec) && !std::filesystem::is_directory(FLAGS_out, ec))
+    return Fail(Status::InvalidInput("--out=" + FLAGS_out + " is a file; bench writes a folder"));
+
+  // The noise sweep only draws a curve: it needs fewer trials than the
+  // scenarios whose tails are reported.
+  const int n = FLAGS_trials;
+  const int sweep = std::min(n, 1000);
+  std::vector<BenchScenario> scenarios;
+  if (which == "paper" || which == "all") {
+    scenarios.push_back(Scenario("paper", "paper", PlanKind::kPaper, 0.01, 0.0, n));
+    scenarios.push_back(Scenario("noise-0.003", "paper", PlanKind::kPaper, 0.003, 0.0, sweep));
+    scenarios.push_back(Scenario("noise-0.03", "paper", PlanKind::kPaper, 0.03, 0.0, sweep));
+  }
+  if (which == "random" || which == "all") {
+    scenarios.push_back(Scenario("random", "random", PlanKind::kPaper, 0.01, 0.0, n));
+    scenarios.push_back(Scenario("random-minimal", "random", PlanKind::kMinimal, 0.01, 0.0, n));
+  }
+  if (which == "all") scenarios.push_back(Scenario("spurious", "paper", PlanKind::kPaper, 0.01, 0.05, n));
+
+  BenchOptions options;
+  options.trials = n;
+  options.seed = FLAGS_seed;
+  options.threads = FLAGS_threads;
+  const auto start = std::chrono::steady_clock::now();
+  int last_percent = -1;
+  options.progress = [&](int done, int total) {
+    const int percent = static_cast<int>(100.0 * done / total);
+    if (percent == last_percent && done != total) return;
+    last_percent = percent;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::cerr << "\rbench: " << done << "/" << total << " trials (" << percent << "%), " << Fixed(s, 1) << " s"
+              << (done == total ? "\n" : "") << std::flush;
+  };
+  const BenchResult result = RunBench(scenarios, options);
+
+  std::vector<ArcSweepRow> arc;
+  if (which == "paper" || which == "all") {
+    ArcSweepOptions a;
+    a.trials = std::max(n, 1000);
+    a.seed = FLAGS_seed;
+    a.threads = FLAGS_threads;
+    // The planar sigma of a located TCP at sigma_edge 0.01 mm.
+    a.sigma_mm = PredictedTcpSigma(PaperScenario().sensor, 0.01, false).x();
+    arc = RunArcSweep(a);
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::string markdown = MarkdownReport(result, scenarios, arc, n);
+  markdown += "\nWall time " + Fixed(seconds, 1) + " s (seed " + std::to_string(FLAGS_seed) + ").\n";
+  std::filesystem::create_directories(FLAGS_out, ec);
+  if (ec) return Fail(Status::Failed("--out=" + FLAGS_out + ": cannot create the folder: " + ec.message()));
+  const Status written = WriteBenchOutputs(result, scenarios, arc, markdown, FLAGS_out, FLAGS_plots);
+  std::cout << markdown;
+  if (!written.ok()) return Fail(written);
+  std::cerr << "bench: wrote " << FLAGS_out << "/summary.csv, trials.csv, report.md" << (FLAGS_plots ? " and plots" : "")
+            << "\n";
+  return 0;
+}
+
+}  // namespace beamcal::cli

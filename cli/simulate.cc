@@ -1,0 +1,104 @@
+// beamcal simulate ... --out=FILE   and   beamcal plan ... --out=FILE
+#include <iostream>
+
+#include "cli/commands.h"
+#include "cli/flags.h"
+#include "cli/format_util.h"
+#include "cli/simulation_flags.h"
+#include "core/session_io.h"
+#include "estimator/covariance.h"
+#include "motions/plan_io.h"
+#include "motions/planning_model.h"
+
+namespace beamcal::cli {
+
+StatusOr<SimulationOptions> SimulationOptionsFromFlags() {
+  SimulationOptions o;
+  if (FLAGS_scenario != "paper" && FLAGS_scenario != "random")
+    return Status::InvalidInput("--scenario: \"" + FLAGS_scenario + "\" is not one of paper, random");
+  o.scenario = FLAGS_scenario;
+  StatusOr<PlanKind> plan = ParsePlanKind(FLAGS_plan);
+  if (!plan.ok()) return Status::InvalidInput("--plan: " + plan.status().message());
+  o.procedure.plan = *plan;
+  o.seed = FLAGS_seed;
+  if (!(FLAGS_sigma_edge >= 0.0) || !(FLAGS_sigma_edge <= 1.0))
+    return Status::InvalidInput("--sigma-edge: " + std::to_string(FLAGS_sigma_edge) + " is not in [0, 1] mm");
+  o.sigma_edge = FLAGS_sigma_edge;
+  if (!(FLAGS_target_mm > 0.0)) return Status::InvalidInput("--target-mm must be positive");
+  o.procedure.target_mm = FLAGS_target_mm;
+  o.procedure.two_way = FLAGS_two_way;
+  if (!(FLAGS_spurious >= 0.0 && FLAGS_spurious <= 1.0))
+    return Status::InvalidInput("--spurious: a probability in [0, 1]");
+  o.cell.spurious_probability = FLAGS_spurious;
+  if (!(FLAGS_latency_ms >= 0.0 && FLAGS_latency_ms <= 1000.0))
+    return Status::InvalidInput("--latency-ms: in [0, 1000]");
+  o.cell.latency_s = FLAGS_latency_ms / 1000.0;
+  return o;
+}
+
+int RunSimulate() {
+  if (FLAGS_out.empty()) return Fail(Status::InvalidInput("simulate needs --out=FILE for the session"));
+  StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
+  if (!options.ok()) return Fail(options.status());
+  StatusOr<SimulationRun> run = Simulate(*options);
+  if (!run.ok()) return Fail(run.status());
+  const ProcedureResult& p = run->procedure;
+  if (!p.status.ok()) {
+    // The procedure stopped: the session so far is valid but incomplete, so
+    // nothing is written to --out.
+    std::cerr << "beamcal: the " << PlanKindName(options->procedure.plan) << " plan stopped after "
+              << p.locates << " locates: " << p.status.message() << "\n";
+    return 1;
+  }
+  const Status written = WriteSessionFile(run->trial.session, FLAGS_out);
+  if (!written.ok()) return Fail(written);
+  std::cout << "simulated the " << options->scenario << " scenario with the " << PlanKindName(options->procedure.plan)
+            << " plan (seed " << options->seed << ", sigma_edge " << Fixed(options->sigma_edge, 4) << " mm): "
+            << p.robot_poses << " robot poses, " << p.locates << " locates, cycle time " << Fixed(p.cycle_time_s, 1)
+            << " s; predicted p95 tool error " << Fixed(p.predicted_tool_p95_mm, 4) << " mm\nwrote "
+            << FLAGS_out << " (" << run->trial.session.observations.size() << " observations)\n";
+  return 0;
+}
+
+int RunPlan() {
+  if (FLAGS_out.empty()) return Fail(Status::InvalidInput("plan needs --out=FILE for the plan"));
+  StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
+  if (!options.ok()) return Fail(options.status());
+  if (options->sigma_edge == 0.0)
+    return Fail(Status::InvalidInput("--sigma-edge: the predicted precision needs a noise level above 0"));
+  // The nominal run: the poses the adaptive procedure commands when every
+  // locate is exact; its precision predicted for sigma_edge.
+  options->noise_free = true;
+  StatusOr<SimulationRun> run = Simulate(*options);
+  if (!run.ok()) return Fail(run.status());
+  const ProcedureResult& p = run->procedure;
+  PlanFile plan;
+  plan.scenario = options->scenario;
+  plan.sigma_edge = options->sigma_edge;
+  plan.options = options->procedure;
+  plan.run = &p;
+  const Session& session = run->trial.session;
+  ProblemOptions po;
+  po.sigma_tcp = *session.sensor.TcpSigma();
+  po.sigma_edge = options->sigma_edge;
+  CalibrationParameters truth = TruthOf(session);
+  const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, po);
+  if (bound.ok()) {
+    plan.labels = bound->labels;
+    plan.covariance = bound->covariance;
+    const std::string tool = session.tools.front().name;
+    plan.tool_p95_mm = NormQuantile95(bound->ToolCovariance(tool));
+  }
+  StatusOr<std::string> text = PlanToJson(plan);
+  if (!text.ok()) return Fail(text.status());
+  const Status written = WriteFileAtomically(FLAGS_out, *text);
+  if (!written.ok()) return Fail(written);
+  std::cout << PlanKindName(options->procedure.plan) << " plan for the " << options->scenario << " scenario: "
+            << p.robot_poses << " robot poses, " << p.locates << " locates, cycle time " << Fixed(p.cycle_time_s, 1)
+            << " s; predicted p95 tool error " << Fixed(plan.tool_p95_mm, 4) << " mm at sigma_edge "
+            << Fixed(options->sigma_edge, 4) << " mm" << (p.status.ok() ? "" : " (stopped: " + p.status.message() + ")")
+            << "\nwrote " << FLAGS_out << "\n";
+  return p.status.ok() ? 0 : 1;
+}
+
+}  // namespace beamcal::cli

@@ -1,0 +1,33 @@
+// The plan file of `beamcal plan` (beamcal-plan, version 1; docs/PLANS.md):
+// the steps of a run of the procedure with their predictions, the
+// constraints they were checked against, and the predicted precision.
+#ifndef BEAMCAL_MOTIONS_PLAN_IO_H_
+#define BEAMCAL_MOTIONS_PLAN_IO_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/status.h"
+#include "motions/procedure.h"
+
+namespace beamcal {
+
+struct PlanFile {
+  std::string scenario;
+  double sigma_edge = 0.0;
+  ProcedureOptions options;
+  const ProcedureResult* run = nullptr;
+  // The predicted covariance of the result (mm, rad with full rotation
+  // angles in {B}) in `labels` order, e.g. the Cramer-Rao bound of the run.
+  std::vector<std::string> labels;
+  Eigen::MatrixXd covariance;
+  double tool_p95_mm = 0.0;
+};
+
+StatusOr<std::string> PlanToJson(const PlanFile& plan);
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_MOTIONS_PLAN_IO_H_
