@@ -54,8 +54,8 @@ double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
 
 // The beams as the linear scans see them, at scan_theta_deg.
 struct ScanGeometry {
-  std::vector<Eigen::Vector2d>
-      normals;  // In-plane normal of each beam, in {S}.
+  // In-plane normal of each beam, in {S}.
+  std::vector<Eigen::Vector2d> normals;
   // n_k . a for the scan axes a = x (index 0) and y (1); 0 where beam k is
   // not used on that axis.
   std::vector<double> crossing[2];
@@ -149,10 +149,12 @@ class Locator {
  private:
   // What a width sweep says about the ball's cross-section.
   struct SweepFix {
-    bool inside = false;  // R's origin lies in it: every direction blocked.
-    double direction_deg = 0.0;  // Line direction to its centre, {S}, mod 180.
-    double half_width_deg =
-        0.0;  // Half the angle over which a beam is blocked.
+    // R's origin lies in it: every direction is blocked.
+    bool inside = false;
+    // Line direction from the rotation centre to its centre, {S}, mod 180.
+    double direction_deg = 0.0;
+    // Half the angle over which a beam is blocked.
+    double half_width_deg = 0.0;
   };
 
   bool Locate();
@@ -202,16 +204,17 @@ class Locator {
   const LocateRequest& request_;
   const LocateOptions& options_;
   const ScanGeometry geometry_;
-  const double rho_;  // Tool radius + half the beam width.
-  const double
-      depth_;  // h: depth of the width sweeps and planar scans below the TCP.
-  const double
-      section_radius_;  // rc: radius of the ball's cross-section at depth h.
+  // rho: tool radius + half the beam width.
+  const double rho_;
+  // h: depth of the width sweeps and planar scans below the TCP.
+  const double depth_;
+  // rc: radius of the ball's cross-section at depth h.
+  const double section_radius_;
   const double sigma_edge_;
-  double scan_z_ =
-      0.0;  // Beam plane height of the width sweeps and planar scans.
-  int sweep_sign_ =
-      1;  // Sweeps alternate in direction, to stay inside the theta travel.
+  // Beam plane height of the width sweeps and planar scans.
+  double scan_z_ = 0.0;
+  // Detection sweeps alternate in direction, to stay inside the theta travel.
+  int sweep_sign_ = 1;
   LocateResult result_;
 };
 
@@ -346,9 +349,7 @@ bool Locator::Locate() {
 
 bool Locator::MoveTo(const SensorAxes& q) {
   const Status status = cell_->MoveAxes(q);
-  if (!status.ok())
-    return Fail(LocateError::kOutOfTravel,
-                "sensor move refused: " + status.message());
+  if (!status.ok()) return Fail(LocateError::kOutOfTravel, status.message());
   return true;
 }
 
@@ -359,8 +360,7 @@ bool Locator::Scan(ScanAxis axis, double to, std::vector<bool>* start,
       << "ReadBeams must report every beam";
   StatusOr<std::vector<Edge>> scanned = cell_->Scan(axis, to);
   if (!scanned.ok())
-    return Fail(LocateError::kOutOfTravel,
-                "scan refused: " + scanned.status().message());
+    return Fail(LocateError::kOutOfTravel, scanned.status().message());
   *edges = std::move(scanned).value();
   for (Edge& e : *edges) e.scan = axis;
   return true;
@@ -689,8 +689,8 @@ Status CheckLocateGeometry(const SensorSpec& sensor,
     return Status::InvalidInput(
         "at scan theta " + Mm(options.scan_theta_deg) +
         " deg the beams do not cross the x and y scan axes so that they "
-        "determine the TCP's "
-        "planar position (beams parallel to each other or to a scan axis)");
+        "determine the TCP's planar position (beams parallel to each other "
+        "or to a scan axis)");
   return Status::Ok();
 }
 

@@ -42,7 +42,7 @@ struct LocateSetup {
 
 // A random cell for one locate: a pin of radius 0.5-1.5 mm and length
 // 150-450 mm whose shank leans up to 45 deg from z_S, its TCP anywhere in the
-// planar travel (less 2.5 mm for the scans), up to `max_offset_mm` (default:
+// planar travel (less 3 mm for the scans), up to `max_offset_mm` (default:
 // anywhere inside the central circle) from the start position of R, and
 // within 5 mm of the beam plane in height.
 LocateSetup RandomSetup(std::mt19937_64* rng, const SensorSpec& sensor,
@@ -64,7 +64,7 @@ LocateSetup RandomSetup(std::mt19937_64* rng, const SensorSpec& sensor,
       uniform(150.0, 450.0) * (lean * Eigen::Vector3d::UnitZ());
   s.tools = {tool};
 
-  const double limit = sensor.travel.x.max - 2.5;
+  const double limit = sensor.travel.x.max - 3.0;
   Eigen::Vector2d tcp_xy, start_xy;
   do {
     tcp_xy = Eigen::Vector2d(uniform(-limit, limit), uniform(-limit, limit));

@@ -25,25 +25,18 @@ std::unique_ptr<SimulatedCell> MakeCell(const Scenario& scenario,
   return std::move(cell).value();
 }
 
-void Report(benchmark::State& state, double edges, double simulated_s) {
-  const double n = static_cast<double>(state.iterations());
-  state.counters["edges"] = edges / n;
-  state.counters["simulated_s"] = simulated_s / n;
-}
-
-void BM_LocatePaper(benchmark::State& state) {
-  std::mt19937_64 rng(1);
-  std::unique_ptr<SimulatedCell> cell = MakeCell(PaperScenario(0.01), &rng);
-  const SensorAxes start = cell->Axes();
-  LocateRequest request;
-  request.expected_tcp_in_sensor =
-      cell->TrueTcpInSensor() + Eigen::Vector3d(1.0, -1.0, 1.0);
-  request.search_height_mm = 5.0;
-  request.two_way = state.range(0) != 0;
+// Times locates of `cells` in turn, each from its sensor start `starts[i]`.
+void TimeLocates(benchmark::State& state,
+                 const std::vector<SimulatedCell*>& cells,
+                 const std::vector<SensorAxes>& starts,
+                 const LocateRequest& request) {
   double edges = 0.0, simulated_s = 0.0;
+  size_t i = 0;
   for (auto _ : state) {
-    CHECK(cell->MoveAxes(start).ok());
-    const LocateResult result = cell->Locate(request);
+    SimulatedCell& cell = *cells[i % cells.size()];
+    CHECK(cell.MoveAxes(starts[i % cells.size()]).ok());
+    ++i;
+    const LocateResult result = cell.Locate(request);
     if (!result.ok()) {
       state.SkipWithError(result.message.c_str());
       break;
@@ -52,7 +45,20 @@ void BM_LocatePaper(benchmark::State& state) {
     simulated_s += result.duration_s;
     benchmark::DoNotOptimize(result.tcp_in_sensor);
   }
-  Report(state, edges, simulated_s);
+  const double n = static_cast<double>(state.iterations());
+  state.counters["edges"] = edges / n;
+  state.counters["simulated_s"] = simulated_s / n;
+}
+
+void BM_LocatePaper(benchmark::State& state) {
+  std::mt19937_64 rng(1);
+  std::unique_ptr<SimulatedCell> cell = MakeCell(PaperScenario(0.01), &rng);
+  LocateRequest request;
+  request.expected_tcp_in_sensor =
+      cell->TrueTcpInSensor() + Eigen::Vector3d(1.0, -1.0, 1.0);
+  request.search_height_mm = 5.0;
+  request.two_way = state.range(0) != 0;
+  TimeLocates(state, {cell.get()}, {cell->Axes()}, request);
 }
 BENCHMARK(BM_LocatePaper)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
@@ -86,26 +92,18 @@ std::vector<std::unique_ptr<SimulatedCell>> RandomCells(std::mt19937_64* rng) {
 
 void BM_LocateRandom(benchmark::State& state) {
   std::mt19937_64 rng(2);
-  std::vector<std::unique_ptr<SimulatedCell>> cells = RandomCells(&rng);
+  std::vector<std::unique_ptr<SimulatedCell>> owned = RandomCells(&rng);
+  std::vector<SimulatedCell*> cells;
+  std::vector<SensorAxes> starts;
+  for (const auto& c : owned) {
+    cells.push_back(c.get());
+    starts.push_back(c->Axes());
+  }
   LocateRequest request;
   request.search_radius_mm = 60.0;
   request.search_height_mm = 10.0;
   request.two_way = state.range(0) != 0;
-  double edges = 0.0, simulated_s = 0.0;
-  size_t i = 0;
-  for (auto _ : state) {
-    SimulatedCell& cell = *cells[i++ % cells.size()];
-    CHECK(cell.MoveAxes(cell.scenario().start_axes).ok());
-    const LocateResult result = cell.Locate(request);
-    if (!result.ok()) {
-      state.SkipWithError(result.message.c_str());
-      break;
-    }
-    edges += result.edges.size();
-    simulated_s += result.duration_s;
-    benchmark::DoNotOptimize(result.tcp_in_sensor);
-  }
-  Report(state, edges, simulated_s);
+  TimeLocates(state, cells, starts, request);
 }
 BENCHMARK(BM_LocateRandom)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
