@@ -54,6 +54,7 @@ Status PlanningModel::Update(const Session& session) {
     prior_mean_.base_from_sensor.translation = estimate_.base_from_sensor.translation;
     started_ = true;
   }
+  if (!yaw_known_) InitializeYaw(s);
   ProblemOptions options;
   options.sigma_tcp = sigma_tcp_;
   options.tangent_prior_directions = prior_directions_;
@@ -74,6 +75,28 @@ Status PlanningModel::Update(const Session& session) {
   estimate_ = problem.Parameters();
   data_information_ = problem.Information(nullptr);
   return Status::Ok();
+}
+
+void PlanningModel::InitializeYaw(const Session& s) {
+  const Observation& first = s.observations.front();
+  for (size_t i = 1; i < s.observations.size(); ++i) {
+    const Observation& o = s.observations[i];
+    if (o.tool != first.tool || RotationErrorDeg(o.base_from_flange.rotation, first.base_from_flange.rotation) > 1e-6)
+      continue;
+    const Eigen::Vector3d v = o.base_from_flange.translation - first.base_from_flange.translation;
+    const Eigen::Vector3d d = *o.tcp_in_sensor - *first.tcp_in_sensor;
+    if (v.head<2>().norm() < 0.5 || d.head<2>().norm() < 0.5) continue;
+    // Level sensor: R = Rz(yaw), R^T v = d in the xy-plane.
+    const double yaw = std::atan2(v.y(), v.x()) - std::atan2(d.y(), d.x());
+    const Eigen::Quaterniond rotation(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+    const int k = static_cast<int>(s.FindTool(first.tool) - s.tools.data());
+    estimate_.base_from_sensor.rotation = rotation;
+    estimate_.base_from_sensor.translation =
+        first.base_from_flange * estimate_.tcp_in_flange[k] - rotation * *first.tcp_in_sensor;
+    prior_mean_.base_from_sensor = estimate_.base_from_sensor;
+    yaw_known_ = true;
+    return;
+  }
 }
 
 Eigen::MatrixXd PlanningModel::TcpJacobian(const Pose& flange, int tool) const {

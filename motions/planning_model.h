@@ -65,8 +65,16 @@ class PlanningModel {
   Eigen::MatrixXd InformationOf(const Pose& flange, int tool, int locates = 1) const;
 
   const Eigen::Vector3d& sigma_tcp() const { return sigma_tcp_; }
+  // Whether a pure translation has fixed the sensor's yaw (InitializeYaw);
+  // before it, predictions of horizontal TCP moves are not linear.
+  bool yaw_known() const { return yaw_known_; }
 
  private:
+  // The sensor's yaw from the first pure translation with a horizontal part,
+  // assuming a level sensor: sets the estimate and the prior's mean, so that
+  // the solver starts in the right basin (a single translation leaves the
+  // rotation about it to the prior).
+  void InitializeYaw(const Session& session);
   // d tcp_S / d tangent at `flange` (3 x num_tangent), unwhitened.
   Eigen::MatrixXd TcpJacobian(const Pose& flange, int tool) const;
 
@@ -80,6 +88,7 @@ class PlanningModel {
   Eigen::MatrixXd prior_information_;
   Eigen::MatrixXd data_information_;
   bool started_ = false;
+  bool yaw_known_ = false;
 };
 
 // p95 of |e| for e ~ N(0, covariance) (3x3), from a fixed set of samples

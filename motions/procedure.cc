@@ -29,6 +29,7 @@ bool ProcedureOptions::Check() const {
          max_search_height_mm >= min_search_height_mm && start_search_radius_mm > 0.0 &&
          start_search_height_mm > 0.0 && translation_mm > 0.0 && first_arc_step_deg > 0.0 &&
          arc_points >= 3 && probe_tilt_deg > 0.0 && circle_points >= 3 && target_mm > 0.0 &&
+         target_margin > 0.0 && target_margin <= 1.0 &&
          max_robot_poses >= 2 && max_locates_per_pose >= 1;
 }
 
@@ -97,7 +98,7 @@ class Executor {
         model_.estimate().base_from_sensor.rotation.conjugate() * shank_in_base.normalized();
     const double tilt = std::acos(std::clamp(shank.z(), -1.0, 1.0)) * kRadToDeg;
     const double planar = k * std::max(p.sigma.x(), p.sigma.y());
-    if (tilt > options_.max_tilt_deg) {
+    if (ToolDirectionKnown() && tilt > options_.max_tilt_deg) {
       p.why = "the tool would lean " + std::to_string(tilt) + " deg from the sensor's z axis";
     } else if (p.tcp.x() - k * p.sigma.x() < travel.x.min + margin || p.tcp.x() + k * p.sigma.x() > travel.x.max - margin ||
                p.tcp.y() - k * p.sigma.y() < travel.y.min + margin || p.tcp.y() + k * p.sigma.y() > travel.y.max - margin) {
@@ -150,10 +151,13 @@ class Executor {
     result_.steps.push_back(step);
     ++result_.robot_poses;
 
-    const double k = options_.sigma_factor;
+    // The search covers k + 2 sigma (the limit of the innovation gate): it
+    // costs no time (the sweeps see the whole circle), it only bounds how far
+    // from its prediction a TCP is accepted.
+    const double k = options_.sigma_factor + 2.0;
     LocateRequest request;
     request.expected_tcp_in_sensor = p.tcp;
-    request.search_radius_mm = std::clamp(k * std::max(p.sigma.x(), p.sigma.y()) + 0.5,
+    request.search_radius_mm = std::clamp(k * std::max(p.sigma.x(), p.sigma.y()) + 1.0,
                                           options_.min_search_radius_mm, options_.max_search_radius_mm);
     request.search_height_mm = std::clamp(k * p.sigma.z() + options_.clearance_mm + 1.0,
                                           options_.min_search_height_mm, options_.max_search_height_mm);
@@ -193,6 +197,16 @@ class Executor {
   }
 
  private:
+  // Whether the tool's direction is known well enough (10 deg at k sigma)
+  // for the tilt limit to mean anything: translations alone leave it open.
+  bool ToolDirectionKnown() const {
+    const int t = model_.OffsetIndex(tool_);
+    if (t < 0) return true;
+    const Eigen::Matrix3d cov = model_.PosteriorInformation().inverse().block<3, 3>(t, t);
+    const double sigma = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues().maxCoeff());
+    return options_.sigma_factor * sigma < 10.0 * kDegToRad * model_.estimate().tcp_in_flange[tool_].norm();
+  }
+
   // Whether predictions are in their linear regime: with the sensor rotation
   // known to a few degrees the second-order terms of a move are negligible
   // against its predicted sigma (before the first translation the yaw is
@@ -276,13 +290,16 @@ class Strategy {
   virtual StatusOr<std::optional<PoseTarget>> Next(const Executor& e) = 0;
 };
 
-// The largest of `steps` (tried in order) whose pose make(step) is feasible.
+// The largest of `steps` (tried in order) whose pose make(step) is feasible;
+// otherwise *why says why the smallest was not.
 template <typename Make>
 std::optional<PoseTarget> FirstFeasible(const Executor& e, const std::vector<double>& steps, Make make,
-                                        const std::string& stage) {
+                                        const std::string& stage, std::string* why) {
   for (double s : steps) {
     const Pose pose = make(s);
-    if (e.Predict(pose).feasible) return PoseTarget{pose, stage, 1};
+    const Prediction p = e.Predict(pose);
+    if (p.feasible) return PoseTarget{pose, stage, 1};
+    *why = p.why;
   }
   return std::nullopt;
 }
@@ -299,6 +316,7 @@ class PaperPlan : public Strategy {
 
   StatusOr<std::optional<PoseTarget>> Next(const Executor& e) override {
     const Pose& now = e.flange();
+    std::string why;
     switch (phase_) {
       case Phase::kTilt:
       case Phase::kRotate: {
@@ -306,12 +324,21 @@ class PaperPlan : public Strategy {
         // While the sensor's yaw is unknown a full translation cannot be
         // predicted well enough: a shorter one along the same direction
         // comes first, and the full one is tried again after it.
+        // Of the two signs, the one that moves the TCP towards the middle of
+        // the travel (where the arc has room on both sides).
         const bool tilt = phase_ == Phase::kTilt;
-        const Eigen::Vector3d direction = tilt ? Eigen::Vector3d(0.8, 0.0, 0.6) : Eigen::Vector3d::UnitY();
+        Eigen::Vector3d direction = tilt ? Eigen::Vector3d(0.8, 0.0, 0.6) : Eigen::Vector3d::UnitY();
+        const Eigen::Vector3d mirrored = tilt ? Eigen::Vector3d(-0.8, 0.0, 0.6) : Eigen::Vector3d(-direction);
+        auto planar_distance = [&](const Eigen::Vector3d& d) {
+          return e.model().PredictTcp(Pose(now.rotation, now.translation + options_.translation_mm * d), e.tool())
+              .head<2>()
+              .norm();
+        };
+        if (planar_distance(mirrored) < planar_distance(direction)) direction = mirrored;
         auto target = FirstFeasible(e, Shrinking(options_.translation_mm, 1.0), [&](double s) {
           return Pose(now.rotation, now.translation + s * direction);
-        }, tilt ? "tilt" : "rotate");
-        if (!target) return Fail(tilt ? "planar translation" : "axial translation", e, now);
+        }, tilt ? "tilt" : "rotate", &why);
+        if (!target) return Fail(tilt ? "planar translation" : "axial translation", why);
         const bool full = (target->flange.translation - now.translation).norm() >= 0.999 * options_.translation_mm;
         if (full || ++probes_ > 3) {
           phase_ = tilt ? Phase::kRotate : Phase::kArcFirst;
@@ -322,8 +349,8 @@ class PaperPlan : public Strategy {
       case Phase::kArcFirst: {
         arc_center_ = now;
         auto target = FirstFeasible(e, Shrinking(options_.first_arc_step_deg, 0.2),
-                                    [&](double a) { return ArcPose(a); }, "arc");
-        if (!target) return Fail("first arc step", e, now);
+                                    [&](double a) { return ArcPose(a); }, "arc", &why);
+        if (!target) return Fail("first arc step", why);
         done_angles_ = {0.0, AngleOf(target->flange)};
         phase_ = Phase::kArc;
         return std::optional<PoseTarget>(target);
@@ -341,16 +368,23 @@ class PaperPlan : public Strategy {
       case Phase::kProbe:
       case Phase::kReorient: {
         // Rotate the flange about the estimated TCP until the tool hangs
-        // vertical, and bring the TCP to the middle of the travel. The first
-        // step is small: before it, t_z is known only as well as the prior.
+        // vertical, and bring the TCP to the middle of the travel (the arc
+        // left it at the travel's edge). The first step is small: before it,
+        // t_z is known only as well as the prior.
         const bool probe = phase_ == Phase::kProbe;
         const CalibrationParameters& x = e.model().estimate();
         const Eigen::Vector3d tool = ReorientationTool(e);
         const Eigen::Vector3d tool_in_base = now.rotation * tool;
         const Eigen::Vector3d down = -Eigen::Vector3d::UnitZ();
-        const double full_deg = std::acos(std::clamp(tool_in_base.normalized().dot(down), -1.0, 1.0)) * kRadToDeg;
+        double full_deg = std::acos(std::clamp(tool_in_base.normalized().dot(down), -1.0, 1.0)) * kRadToDeg;
         Eigen::Vector3d axis = tool_in_base.cross(down);
-        if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitX();
+        if (full_deg < kMinReorientationDeg) {
+          // The tool hangs nearly vertical already: tilt it instead, so that
+          // the second arc family has another orientation (the height needs
+          // it; the arcs' circles then swap sizes).
+          axis = Eigen::Vector3d::UnitX();
+          full_deg = kTiltInsteadDeg;
+        }
         const Eigen::Vector3d tcp_in_base = now * tool;
         Eigen::Vector3d centre = x.base_from_sensor.Inverse() * tcp_in_base;
         centre.x() = 0.0;
@@ -358,16 +392,17 @@ class PaperPlan : public Strategy {
         const Eigen::Vector3d shift = x.base_from_sensor * centre - tcp_in_base;
         auto make = [&](double angle) {
           Pose p = RotatedAbout(now, AxisAngle(axis, angle), tcp_in_base);
-          p.translation += shift * (probe ? 0.0 : 1.0);
+          p.translation += shift;
           return p;
         };
         std::optional<PoseTarget> target;
         if (probe) {
-          target = FirstFeasible(e, Shrinking(std::min(options_.probe_tilt_deg, full_deg), 0.2), make, "reorient");
+          target = FirstFeasible(e, Shrinking(std::min(options_.probe_tilt_deg, full_deg), 0.2), make, "reorient",
+                                 &why);
         } else {
-          target = FirstFeasible(e, {full_deg}, make, "reorient");
+          target = FirstFeasible(e, {full_deg}, make, "reorient", &why);
         }
-        if (!target) return Fail(probe ? "first reorientation step" : "reorientation", e, now);
+        if (!target) return Fail(probe ? "first reorientation step" : "reorientation", why);
         phase_ = probe ? Phase::kReorient : Phase::kCircle;
         return std::optional<PoseTarget>(target);
       }
@@ -390,6 +425,8 @@ class PaperPlan : public Strategy {
 
  private:
   enum class Phase { kTilt, kRotate, kArcFirst, kArc, kProbe, kReorient, kCircle, kDone };
+  static constexpr double kMinReorientationDeg = 10.0;
+  static constexpr double kTiltInsteadDeg = 15.0;
 
   Pose ArcPose(double angle_deg) const {
     return Pose(Eigen::Quaterniond(RotZ(angle_deg * kDegToRad)) * arc_center_.rotation, arc_center_.translation);
@@ -447,11 +484,8 @@ class PaperPlan : public Strategy {
     return planned;
   }
 
-  static Status Fail(const std::string& what, const Executor& e, const Pose& now) {
-    const Prediction p = e.Predict(now);
-    return Status::Failed("the paper plan found no feasible " + what +
-                          " from the current pose (the TCP is predicted at " + std::to_string(p.tcp.x()) + ", " +
-                          std::to_string(p.tcp.y()) + ", " + std::to_string(p.tcp.z()) + " in {S})");
+  static Status Fail(const std::string& what, const std::string& why) {
+    return Status::Failed("the paper plan found no feasible " + what + " from the current pose: " + why);
   }
 
   const ProcedureOptions options_;
@@ -479,7 +513,19 @@ class MinimalPlan : public Strategy {
 
   StatusOr<std::optional<PoseTarget>> Next(const Executor& e) override {
     if (e.poses() >= options_.max_robot_poses) return std::optional<PoseTarget>();
-    if (e.ToolP95(Eigen::MatrixXd::Zero(e.model().num_tangent(), e.model().num_tangent())) <= options_.target_mm)
+    if (!e.model().yaw_known()) {
+      // First a short horizontal translation: it fixes the sensor's yaw,
+      // without which no prediction of a horizontal TCP move is reliable.
+      const Pose& now = e.flange();
+      std::string why;
+      auto target = FirstFeasible(e, Shrinking(options_.translation_mm, 0.5), [&](double s) {
+        return Pose(now.rotation, now.translation + s * Eigen::Vector3d::UnitX());
+      }, "discover", &why);
+      if (!target) return Status::Failed("the minimal plan found no feasible first translation: " + why);
+      return std::optional<PoseTarget>(target);
+    }
+    const double target = options_.target_margin * options_.target_mm;
+    if (e.ToolP95(Eigen::MatrixXd::Zero(e.model().num_tangent(), e.model().num_tangent())) <= target)
       return std::optional<PoseTarget>();
     const CalibrationParameters& x = e.model().estimate();
     const Observation& first = e.first();
@@ -518,7 +564,7 @@ class MinimalPlan : public Strategy {
       const bool last = e.poses() + 1 >= options_.max_robot_poses;
       locates = last ? options_.max_locates_per_pose : std::max(1, options_.max_locates_per_pose / 2);
       for (int k = 1; k <= options_.max_locates_per_pose; ++k)
-        if (e.ToolP95(e.model().InformationOf(*best, e.tool(), k)) <= options_.target_mm) {
+        if (e.ToolP95(e.model().InformationOf(*best, e.tool(), k)) <= target) {
           locates = k;
           break;
         }

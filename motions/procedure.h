@@ -68,7 +68,11 @@ struct ProcedureOptions {
   int circle_points = 8;           // Of the small full circle.
 
   // Minimal plan.
-  double target_mm = 0.02;   // p95 of the predicted tool offset error |dt|.
+  double target_mm = 0.02;   // p95 of the tool offset error |dt| to reach.
+  // The plan aims at this fraction of the target, so that the achieved p95
+  // over cells stays below it (the prediction is good to a few percent, see
+  // tests/procedure_accuracy_test.cc). In (0, 1].
+  double target_margin = 0.85;
   int max_robot_poses = 8;
   int max_locates_per_pose = 8;
 
