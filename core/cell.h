@@ -52,6 +52,13 @@ struct LocateResult {
   bool ok() const { return error == LocateError::kNone; }
 };
 
+// The observation of a successful locate: flange pose, axes, tcp_S and the
+// recorded edges. Fails (InvalidInput) for a failed locate, so a session only
+// ever receives valid observations.
+StatusOr<Observation> ObservationFromLocate(const LocateResult& result, const Pose& base_from_flange,
+                                            const std::string& id, const std::string& tool,
+                                            const std::string& stage);
+
 class Cell {
  public:
   virtual ~Cell() = default;

@@ -252,15 +252,11 @@ class Executor {
                               " mm from its prediction at the " + stage +
                               " pose, beyond what the estimate allows: stopping before the next move");
     }
-    Observation o;
-    o.id = stage + "-" + std::to_string(result_.session.observations.size());
-    o.tool = result_.session.tools[tool_].name;
-    o.stage = stage;
-    o.base_from_flange = flange_;
-    o.axes = located.axes;
-    o.tcp_in_sensor = located.tcp_in_sensor;
-    o.edges = located.edges;
-    result_.session.observations.push_back(o);
+    StatusOr<Observation> o =
+        ObservationFromLocate(located, flange_, stage + "-" + std::to_string(result_.session.observations.size()),
+                              result_.session.tools[tool_].name, stage);
+    if (!o.ok()) return o.status();
+    result_.session.observations.push_back(std::move(*o));
     ExecutedStep step;
     step.kind = ExecutedStep::Kind::kLocate;
     step.stage = stage;

@@ -716,23 +716,5 @@ Eigen::Vector3d PredictedTcpSigma(const SensorSpec& sensor, double sigma_edge,
                                       1.0 / std::sqrt(beams * passes));
 }
 
-StatusOr<Observation> ObservationFromLocate(const LocateResult& result,
-                                            const Pose& base_from_flange,
-                                            const std::string& id,
-                                            const std::string& tool,
-                                            const std::string& stage) {
-  if (!result.ok())
-    return Status::InvalidInput("observation " + id +
-                                ": the locate failed: " + result.message);
-  Observation obs;
-  obs.id = id;
-  obs.tool = tool;
-  obs.stage = stage;
-  obs.base_from_flange = base_from_flange;
-  obs.axes = result.axes;
-  obs.tcp_in_sensor = result.tcp_in_sensor;
-  obs.edges = result.edges;
-  return obs;
-}
 
 }  // namespace beamcal

@@ -108,14 +108,6 @@ Eigen::Vector3d PredictedTcpSigma(
     const SensorSpec& sensor, double sigma_edge, bool two_way,
     const LocateOptions& options = LocateOptions());
 
-// The observation of a successful locate: flange pose, axes, tcp_S and the
-// recorded edges. Fails (InvalidInput) for a failed locate, so a session only
-// ever receives valid observations.
-StatusOr<Observation> ObservationFromLocate(const LocateResult& result,
-                                            const Pose& base_from_flange,
-                                            const std::string& id,
-                                            const std::string& tool,
-                                            const std::string& stage);
 
 }  // namespace beamcal
 
