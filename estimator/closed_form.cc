@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <limits>
 
 #include "core/geometry.h"
 #include "glog/logging.h"
@@ -34,7 +33,8 @@ double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 double WrapDeg360(double a) {
   a = std::fmod(a, 360.0);
-  return a < 0.0 ? a + 360.0 : a;
+  if (a < 0.0) a += 360.0;
+  return a >= 360.0 ? a - 360.0 : a;  // -1e-17 + 360 rounds to 360.
 }
 
 // The paper's v (in the xz- or yz-plane of {B}, neither horizontal nor
@@ -150,8 +150,8 @@ StatusOr<RotationStage> EstimateSensorRotation(
       stage.max_translation_angle_deg < options.min_translation_angle_deg) {
     return Status::Unobservable(
         "sensor rotation (paper III-A, III-B): needs two pure flange "
-        "translations (same flange "
-        "orientation, TCP located before and after) at least " +
+        "translations (same flange orientation, TCP located before and "
+        "after) at least " +
         Format("%.1f", options.min_translation_angle_deg) +
         " deg from parallel; found " + std::to_string(located.size()) +
         (located.size() >= 2
@@ -233,7 +233,6 @@ StatusOr<ArcStage> EstimateArc(const Session& session,
 
   ArcStage stage;
   stage.arc = arc_index;
-  stage.span_deg = arc.span_deg;
   stage.family = arc.family;
   stage.reference_observation =
       *std::min_element(arc.observations.begin(), arc.observations.end());
@@ -260,6 +259,7 @@ StatusOr<ArcStage> EstimateArc(const Session& session,
                                 "flange orientations rotated about z_B there");
   }
 
+  stage.span_deg = angles.back() - angles.front();
   const int n = static_cast<int>(stage.observations.size());
   Eigen::Matrix3Xd u(3, n);
   for (int k = 0; k < n; ++k)
@@ -422,9 +422,8 @@ StatusOr<HeightStage> EstimateSensorHeight(
     }
     if (!any)
       return Status::Unobservable(
-          "height (paper III-D): the sensor_height prior was asked for but the "
-          "session has no "
-          "priors.sensor_height");
+          "height (paper III-D): the sensor_height prior was asked for but "
+          "the session has no priors.sensor_height");
   }
   if (any || wanted == HeightSource::kReferenceTool) {
     if (std::optional<HeightStage> h =
@@ -433,8 +432,7 @@ StatusOr<HeightStage> EstimateSensorHeight(
     if (!any)
       return Status::Unobservable(
           "height (paper III-D): a reference tool was asked for but no tool "
-          "with a known offset "
-          "has a located TCP in the session");
+          "with a known offset has a located TCP in the session");
   }
   std::string tilts;
   for (const ToolStage& tool : tools) {
@@ -458,11 +456,10 @@ StatusOr<HeightStage> EstimateSensorHeight(
     return h;
   }
   return Status::Unobservable(
-      "height (paper III-D): rotations about vertical axes cannot separate the "
-      "tool's z from "
-      "the sensor height; add a sensor_height prior, locate a reference tool "
-      "of known offset, "
-      "or reorient the tool (tilt >= " +
+      "height (paper III-D): rotations about vertical axes cannot separate "
+      "the tool's z from the sensor height; add a sensor_height prior, "
+      "locate a reference tool of known offset, or reorient the tool "
+      "(tilt >= " +
       Format("%.1f", options.min_reorientation_tilt_deg) +
       " deg, e.g. to hang vertical) and locate it on a second arc about z_B" +
       tilts);

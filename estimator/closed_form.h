@@ -118,7 +118,7 @@ struct ArcStage {
   // flange orientation (for the paper's sequence: the start pose).
   int reference_observation = 0;
   Eigen::Quaterniond reference_flange_rotation = Eigen::Quaterniond::Identity();
-  double span_deg = 0.0;
+  double span_deg = 0.0;  // Of the located TCPs.
   int family = 0;
   CircleFitSummary fit;  // In the xy-plane of {B}, origin at p_S^B.
   // (R_F t)_xy at the reference orientation: the mean over the points of
