@@ -102,15 +102,16 @@ struct RotationStage {
   // The paper's z-x-z angles of it.
   Eigen::Vector3d zxz_deg = Eigen::Vector3d::Zero();
   int translations = 0;  // Pure translations used.
-  double max_translation_angle_deg =
-      0.0;  // Largest angle between two of them, in [0, 90].
+  // Largest angle between two of them, in [0, 90].
+  double max_translation_angle_deg = 0.0;
   // When the session has a v and a w as the paper describes.
   std::optional<PaperFormulaAngles> paper_formulas;
 };
 
-// One arc about a vertical axis through the flange origin, its points
-// m_j = tcp_in_sensor rotated into base orientation: R_S^B m_j = p_F - p_S +
-// Rz(theta_j) t^B_ref, a circle about (p_F - p_S)_xy of radius |t^B_ref,xy|.
+// One arc about a vertical axis through the flange origin. Its located TCPs
+// m_j (tcp_in_sensor) rotated into base orientation, u_j = R_S^B m_j =
+// p_F - p_S + Rz(theta_j - theta_ref) t^B_ref, lie on a circle about
+// (p_F - p_S)_xy of radius |t^B_ref,xy| at a constant height.
 struct ArcStage {
   int arc = 0;                    // Index into ToolMotions::arcs.
   std::vector<int> observations;  // The located ones, in angle order.
@@ -120,11 +121,11 @@ struct ArcStage {
   Eigen::Quaterniond reference_flange_rotation = Eigen::Quaterniond::Identity();
   double span_deg = 0.0;  // Of the located TCPs.
   int family = 0;
-  CircleFitSummary fit;  // In the xy-plane of {B}, origin at p_S^B.
+  CircleFitSummary fit;  // Of u_j,xy: in the xy-plane of {B}, origin at p_S^B.
   // (R_F t)_xy at the reference orientation: the mean over the points of
-  // Rz(-theta_j) (m_j,xy - centre).
+  // Rz(theta_ref - theta_j) (u_j,xy - centre).
   Eigen::Vector2d tcp_in_base_xy = Eigen::Vector2d::Zero();
-  // h = mean_j (R_S^B m_j - p_F)_z = (R_F t)_z - p_S,z (constant on the arc).
+  // h = mean_j (u_j - p_F)_z = (R_F t)_z - p_S,z (constant on the arc).
   double height_mm = 0.0;
   // (R_F t)_z = h + p_S,z once stage 4 has the sensor height.
   std::optional<double> tcp_z_in_base;

@@ -110,6 +110,8 @@ inline Session PaperSequenceSession(const Scenario& scenario,
     cell.tools.push_back(ref);
   }
   Session session = cell.SessionSkeleton();
+  // The stated noise; noise-free sessions state DESIGN.md's default (the
+  // joint estimate whitens by it).
   session.sensor.sigma_tcp = options.sigma_tcp > 0.0 ? options.sigma_tcp : 0.01;
   const double sensor_z = cell.base_from_sensor.translation.z();
   if (options.sensor_height_prior) {
