@@ -1,7 +1,9 @@
 #include "estimator/motion_analysis.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <unordered_map>
 
 #include "core/geometry.h"
 #include "glog/logging.h"
@@ -22,6 +24,84 @@ void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
 }
 
 namespace {
+
+// Groups `items` so that each joins the first group (in order of creation)
+// whose first member is within the tolerance, as a scan over all groups
+// would, but through a hash grid of cell size `cell` over `key(item)` (the
+// neighbouring cells hold every group within reach): linear, not quadratic,
+// in the number of observations. `keys(item)` may give several points (a
+// quaternion and its negative); `near(a, b)` is the exact test.
+template <int N, typename Keys, typename Near>
+std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys, Near near) {
+  using Cell = std::array<long long, N>;
+  struct CellHash {
+    size_t operator()(const Cell& c) const {
+      size_t h = 1469598103934665603ull;
+      for (long long v : c) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
+      return h;
+    }
+  };
+  std::unordered_map<Cell, std::vector<int>, CellHash> grid;  // Cell -> group indices.
+  std::vector<std::vector<int>> groups;
+  auto cell_of = [&](const Eigen::Matrix<double, N, 1>& x) {
+    Cell c;
+    for (int d = 0; d < N; ++d) c[d] = static_cast<long long>(std::floor(x(d) / cell));
+    return c;
+  };
+  for (int item : items) {
+    int found = -1;
+    for (const Eigen::Matrix<double, N, 1>& x : keys(item)) {
+      const Cell center = cell_of(x);
+      // All 3^N neighbours.
+      Cell c;
+      for (int code = 0; code < static_cast<int>(std::pow(3, N)); ++code) {
+        int rest = code;
+        for (int d = 0; d < N; ++d, rest /= 3) c[d] = center[d] + rest % 3 - 1;
+        const auto it = grid.find(c);
+        if (it == grid.end()) continue;
+        for (int g : it->second)
+          if ((found < 0 || g < found) && near(groups[g].front(), item)) found = g;
+      }
+    }
+    if (found >= 0) {
+      groups[found].push_back(item);
+    } else {
+      groups.push_back({item});
+      grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
+    }
+  }
+  return groups;
+}
+
+std::vector<std::vector<int>> GroupByPosition(const Session& session, const std::vector<int>& items,
+                                              double tol_mm) {
+  auto position = [&](int i) {
+    return std::vector<Eigen::Vector3d>{session.observations[i].base_from_flange.translation};
+  };
+  return GroupWithin<3>(items, tol_mm, position, [&](int a, int b) {
+    return (session.observations[a].base_from_flange.translation -
+            session.observations[b].base_from_flange.translation)
+               .norm() <= tol_mm;
+  });
+}
+
+// Rotations within tol_deg have quaternions (of either sign) within
+// 2 sin(tol / 4) of each other.
+std::vector<std::vector<int>> GroupByOrientation(const Session& session, const std::vector<int>& items,
+                                                 double tol_deg) {
+  auto quaternions = [&](int i) {
+    const Eigen::Vector4d q = session.observations[i].base_from_flange.rotation.normalized().coeffs();
+    return std::vector<Eigen::Vector4d>{q, -q};
+  };
+  return GroupWithin<4>(items, 2.0 * std::sin(0.25 * tol_deg * kDegToRad), quaternions, [&](int a, int b) {
+    return RotationErrorDeg(session.observations[a].base_from_flange.rotation,
+                            session.observations[b].base_from_flange.rotation) <= tol_deg;
+  });
+}
+
+// Arc searches try at most this many distinct orientations of one flange
+// position as the arc's reference (real arcs have tens of points).
+constexpr size_t kMaxArcReferences = 256;
 
 bool SameAxis(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
               double tol_deg) {
@@ -106,28 +186,20 @@ ArcCandidate BestArcFrom(const Session& session, int reference,
 // second arc about another axis there, does not hide an arc).
 std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
                           const MotionOptions& options) {
-  std::vector<std::vector<int>> clusters;
-  for (int i : obs) {
-    const Eigen::Vector3d& p =
-        session.observations[i].base_from_flange.translation;
-    bool placed = false;
-    for (auto& c : clusters) {
-      if ((session.observations[c.front()].base_from_flange.translation - p)
-              .norm() <= options.same_position_mm) {
-        c.push_back(i);
-        placed = true;
-        break;
-      }
-    }
-    if (!placed) clusters.push_back({i});
-  }
+  const std::vector<std::vector<int>> clusters =
+      GroupByPosition(session, obs, options.same_position_mm);
 
   std::vector<Arc> arcs;
   for (std::vector<int> remaining : clusters) {
     while (remaining.size() >= 3) {
       ArcCandidate best;
       int best_reference = -1;
-      for (int r : remaining) {
+      // Repeats of one orientation give the same candidate: one reference
+      // per distinct orientation.
+      std::vector<int> references;
+      for (const auto& g : GroupByOrientation(session, remaining, options.same_orientation_deg))
+        if (references.size() < kMaxArcReferences) references.push_back(g.front());
+      for (int r : references) {
         std::vector<int> pool;
         for (int i : remaining)
           if (i != r) pool.push_back(i);
@@ -244,21 +316,7 @@ MotionSummary AnalyzeMotions(const Session& session,
         m.observations.push_back(static_cast<int>(i));
     if (m.observations.empty()) continue;
 
-    for (int i : m.observations) {
-      const Eigen::Quaterniond& q =
-          session.observations[i].base_from_flange.rotation;
-      bool placed = false;
-      for (auto& g : m.orientation_groups) {
-        if (RotationErrorDeg(
-                session.observations[g.front()].base_from_flange.rotation, q) <=
-            options.same_orientation_deg) {
-          g.push_back(i);
-          placed = true;
-          break;
-        }
-      }
-      if (!placed) m.orientation_groups.push_back({i});
-    }
+    m.orientation_groups = GroupByOrientation(session, m.observations, options.same_orientation_deg);
 
     for (const auto& g : m.orientation_groups) {
       for (size_t k = 1; k < g.size(); ++k) {
@@ -284,27 +342,28 @@ MotionSummary AnalyzeMotions(const Session& session,
     const Eigen::Quaterniond& q0 =
         session.observations[m.orientation_groups.front().front()]
             .base_from_flange.rotation;
+    // Axes of the rotations from the first orientation to each other one,
+    // grouped (either sign) within same_axis_deg: unit vectors that close
+    // are within 2 sin(tol / 2) of each other.
+    std::vector<Eigen::Vector3d> axes(m.orientation_groups.size());
+    std::vector<double> angles(m.orientation_groups.size());
+    std::vector<int> rotated;
     for (size_t g = 1; g < m.orientation_groups.size(); ++g) {
-      Eigen::Vector3d axis;
-      double angle;
-      RelativeRotation(q0,
-                       session.observations[m.orientation_groups[g].front()]
-                           .base_from_flange.rotation,
-                       &axis, &angle);
-      if (axis.z() < 0.0 || (axis.z() == 0.0 && axis.x() + axis.y() < 0.0))
-        axis = -axis;
-      bool known = false;
-      for (size_t k = 0; k < m.rotation_axes.size(); ++k) {
-        if (SameAxis(m.rotation_axes[k], axis, options.same_axis_deg)) {
-          m.rotation_angles_deg[k] = std::max(m.rotation_angles_deg[k], angle);
-          known = true;
-          break;
-        }
-      }
-      if (!known) {
-        m.rotation_axes.push_back(axis);
-        m.rotation_angles_deg.push_back(angle);
-      }
+      RelativeRotation(q0, session.observations[m.orientation_groups[g].front()].base_from_flange.rotation,
+                       &axes[g], &angles[g]);
+      Eigen::Vector3d& axis = axes[g];
+      if (axis.z() < 0.0 || (axis.z() == 0.0 && axis.x() + axis.y() < 0.0)) axis = -axis;
+      rotated.push_back(static_cast<int>(g));
+    }
+    const auto axis_groups = GroupWithin<3>(
+        rotated, 2.0 * std::sin(0.5 * options.same_axis_deg * kDegToRad),
+        [&](int g) { return std::vector<Eigen::Vector3d>{axes[g], -axes[g]}; },
+        [&](int a, int b) { return SameAxis(axes[a], axes[b], options.same_axis_deg); });
+    for (const auto& group : axis_groups) {
+      m.rotation_axes.push_back(axes[group.front()]);
+      double largest = 0.0;
+      for (int g : group) largest = std::max(largest, angles[g]);
+      m.rotation_angles_deg.push_back(largest);
     }
     summary.tools.push_back(m);
   }

@@ -104,6 +104,41 @@ TEST_F(MotionAnalysisTest, TwoArcsAboutDifferentAxesAtOnePosition) {
   EXPECT_NEAR(t.arcs[1].span_deg, 30.0, 1e-9);
 }
 
+// The hash-grid grouping must give exactly the groups of the plain scan
+// "join the first group whose first member is within the tolerance". Poses
+// are drawn in clumps a few tolerances wide, so that many pairs sit near the
+// tolerance and the grid's neighbour search matters.
+TEST_F(MotionAnalysisTest, GroupingEqualsTheQuadraticScan) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const MotionOptions options;
+  for (int i = 0; i < 600; ++i) {
+    const int clump = i % 7;
+    const Eigen::Vector3d p = Eigen::Vector3d(500 + 40 * clump, 0, 600) +
+                              3.0 * options.same_position_mm * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const Eigen::Vector3d w = (clump * 5.0 * kDegToRad) * Eigen::Vector3d::UnitX() +
+                              3.0 * options.same_orientation_deg * kDegToRad * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    Add(p, ExpSO3(w));
+  }
+  const MotionSummary m = AnalyzeMotions(session_, options);
+  ASSERT_EQ(m.tools.size(), 1u);
+  std::vector<std::vector<int>> expected;
+  for (size_t i = 0; i < session_.observations.size(); ++i) {
+    bool placed = false;
+    for (auto& g : expected) {
+      if (RotationErrorDeg(session_.observations[g.front()].base_from_flange.rotation,
+                           session_.observations[i].base_from_flange.rotation) <= options.same_orientation_deg) {
+        g.push_back(static_cast<int>(i));
+        placed = true;
+        break;
+      }
+    }
+    if (!placed) expected.push_back({static_cast<int>(i)});
+  }
+  EXPECT_GT(expected.size(), 50u);
+  EXPECT_EQ(m.tools[0].orientation_groups, expected);
+}
+
 TEST(MotionAnalysisPaperTest, PaperSequenceHasTwoFamiliesAndOneReorientation) {
   std::mt19937_64 rng(4);
   const Scenario scenario = PaperScenario();
