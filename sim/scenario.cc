@@ -3,15 +3,14 @@
 #include <cmath>
 
 namespace beamcal {
-namespace {
 
-// Flange pose that puts the TCP of `tool` at tcp_in_sensor with the given
-// flange orientation.
 Pose FlangeForTcp(const Pose& base_from_sensor, const Eigen::Quaterniond& flange_rotation,
-                  const Eigen::Vector3d& tool, const Eigen::Vector3d& tcp_in_sensor) {
+                  const Eigen::Vector3d& tcp_in_flange, const Eigen::Vector3d& tcp_in_sensor) {
   const Eigen::Vector3d tcp_in_base = base_from_sensor * tcp_in_sensor;
-  return Pose(flange_rotation, tcp_in_base - flange_rotation * tool);
+  return Pose(flange_rotation, tcp_in_base - flange_rotation * tcp_in_flange);
 }
+
+namespace {
 
 SensorSpec DefaultSensor(double sigma_edge) {
   SensorSpec sensor;  // Beams 45/135 deg, 210 mm, FORMAT.md's travel.

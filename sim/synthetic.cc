@@ -1,0 +1,49 @@
+#include "sim/synthetic.h"
+
+#include <cmath>
+
+namespace beamcal {
+
+Eigen::Vector3d TrueTcpInSensor(const Scenario& s, const Pose& flange, int tool) {
+  return s.base_from_sensor.Inverse() * (flange * s.tools[tool].tcp_in_flange);
+}
+
+Pose FlangeForTcp(const Scenario& s, const Eigen::Quaterniond& rotation, const Eigen::Vector3d& tcp_in_sensor,
+                  int tool) {
+  return FlangeForTcp(s.base_from_sensor, rotation, s.tools[tool].tcp_in_flange, tcp_in_sensor);
+}
+
+Observation PointObservation(const Scenario& s, const Pose& flange, const std::string& id,
+                             const Eigen::Vector3d& sigma, std::mt19937_64* rng, int tool) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Observation o;
+  o.id = id;
+  o.tool = s.tools[tool].name;
+  o.base_from_flange = flange;
+  o.tcp_in_sensor = TrueTcpInSensor(s, flange, tool);
+  for (int i = 0; i < 3; ++i) (*o.tcp_in_sensor)(i) += sigma(i) * n(*rng);
+  return o;
+}
+
+Session MakeGeneralSession(const Scenario& s, const GeneralMotionOptions& options, std::mt19937_64* rng) {
+  Session session = s.SessionSkeleton();
+  if (options.write_sigma && (options.sigma.array() > 0).all()) session.sensor.sigma_tcp_xyz = options.sigma;
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Vector3d start_tcp = TrueTcpInSensor(s, s.start_base_from_flange);
+  session.observations.reserve(options.poses);
+  for (int j = 0; j < options.poses; ++j) {
+    Eigen::Quaterniond rotation = s.start_base_from_flange.rotation;
+    Eigen::Vector3d tcp = start_tcp;
+    if (j > 0) {
+      const Eigen::Vector3d axis = Eigen::Vector3d(u(*rng), u(*rng), u(*rng)).normalized();
+      const double angle = options.max_rotation_deg * kDegToRad * std::abs(u(*rng));
+      rotation = Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)) * rotation;
+      tcp += options.tcp_move_mm * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+    }
+    session.observations.push_back(
+        PointObservation(s, FlangeForTcp(s, rotation, tcp), "pose-" + std::to_string(j), options.sigma, rng));
+  }
+  return session;
+}
+
+}  // namespace beamcal
