@@ -1,0 +1,111 @@
+// Costs of the joint estimate: one residual evaluation with and without
+// Jacobians (point and edge), the whole estimate of a 30- and a
+// 3,000-observation session, and its growth up to 100,000 observations
+// (Google Benchmark fits the complexity; the issue asks for linear).
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <random>
+
+#include "bench/simulation.h"
+#include "ceres/cost_function.h"
+#include "estimator/joint_estimator.h"
+#include "residuals/edge_error.h"
+#include "residuals/point_error.h"
+#include "sim/synthetic.h"
+
+namespace beamcal {
+namespace {
+
+// Parameter blocks at the paper's truth.
+struct Blocks {
+  double q[4];
+  double p[3];
+  double t[3];
+  double r[1] = {0.6};
+  Blocks() {
+    const Scenario s = PaperScenario();
+    Eigen::Map<Eigen::Quaterniond>{q} = s.base_from_sensor.rotation;
+    Eigen::Map<Eigen::Vector3d>{p} = s.base_from_sensor.translation;
+    Eigen::Map<Eigen::Vector3d>{t} = s.tools[0].tcp_in_flange;
+  }
+};
+
+void EvaluateCost(benchmark::State& state, const ceres::CostFunction& cost, double** parameters) {
+  const bool jacobians = state.range(0) != 0;
+  double residuals[3];
+  double storage[3 * 11];
+  double* jacobian_blocks[4] = {storage, storage + 12, storage + 21, storage + 30};
+  for (auto _ : state) {
+    cost.Evaluate(parameters, residuals, jacobians ? jacobian_blocks : nullptr);
+    benchmark::DoNotOptimize(residuals);
+  }
+}
+
+void BM_PointResidual(benchmark::State& state) {
+  const Scenario s = PaperScenario();
+  Blocks b;
+  std::unique_ptr<ceres::CostFunction> cost(TcpPointError::Create(
+      s.start_base_from_flange.rotation, s.start_base_from_flange.translation, Eigen::Vector3d(0.1, 0.2, 40.3),
+      Eigen::Vector3d::Constant(0.01)));
+  double* parameters[] = {b.q, b.p, b.t};
+  EvaluateCost(state, *cost, parameters);
+}
+BENCHMARK(BM_PointResidual)->Arg(0)->Arg(1)->ArgName("jacobians");
+
+void BM_EdgeResidual(benchmark::State& state) {
+  const Scenario s = PaperScenario();
+  Blocks b;
+  std::unique_ptr<ceres::CostFunction> cost(BeamEdgeError::Create(
+      s.start_base_from_flange.rotation, s.start_base_from_flange.translation, SensorAxes{0.3, -0.2, 39.8, 0.0},
+      45.0, 0.0, ScanAxis::kX, 0.01));
+  double* parameters[] = {b.q, b.p, b.t, b.r};
+  EvaluateCost(state, *cost, parameters);
+}
+BENCHMARK(BM_EdgeResidual)->Arg(0)->Arg(1)->ArgName("jacobians");
+
+// The whole joint estimate (initialization, robust pass, inlier solve,
+// observability, covariance) of general-motion sessions of n observations.
+void BM_JointEstimate(benchmark::State& state) {
+  std::mt19937_64 rng(7);
+  const Scenario s = RandomScenario(&rng);
+  GeneralMotionOptions g;
+  g.poses = static_cast<int>(state.range(0));
+  const Session session = MakeGeneralSession(s, g, &rng);
+  const JointEstimatorOptions options;
+  for (auto _ : state) {
+    StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+    CHECK(r.ok()) << r.status().message();
+    benchmark::DoNotOptimize(r);
+  }
+  state.SetComplexityN(state.range(0));
+  state.counters["us_per_observation"] =
+      benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate |
+                                                                   benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_JointEstimate)->Arg(30)->Arg(3000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_JointEstimate)
+    ->RangeMultiplier(10)
+    ->Range(100, 100000)
+    ->Unit(benchmark::kMillisecond)
+    ->Complexity(benchmark::oN)
+    ->Iterations(2);
+
+// The joint estimate of simulated paper-scenario sessions (the benchmark's
+// "paper" scenario): located points and edges.
+void BM_JointEstimatePaper(benchmark::State& state) {
+  SimulationOptions o;
+  const StatusOr<SimulationRun> run = Simulate(o);
+  CHECK(run.ok() && run->procedure.status.ok());
+  JointEstimatorOptions options;
+  options.measurements = state.range(0) ? MeasurementKind::kEdges : MeasurementKind::kPoints;
+  for (auto _ : state) {
+    StatusOr<CalibrationResult> r = EstimateJoint(run->trial.session, options);
+    CHECK(r.ok()) << r.status().message();
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_JointEstimatePaper)->Arg(0)->Arg(1)->ArgName("edges")->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace beamcal
