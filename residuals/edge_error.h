@@ -24,17 +24,24 @@ namespace beamcal {
 // v = c_R - (c_R . d) d, so the edge equation is |v| - (r + w/2) = 0.
 //
 // The noise is on the edge's position along its scan axis s (sigma_edge), not
-// on the distance. To first order a shift ds of the edge changes the
-// distance by g ds with g = d|v|/ds = (v / |v|) . dc_R/ds, where
-// dc_R/ds = -Rz(-theta) e_s for a scan of axis s in {x, y, z}. Whitening by
-// the scan direction therefore gives the residual in edge-position units:
+// on the distance, so the residual is the edge's shift along the scan: how
+// far from the recorded axes the model puts the edge. Along a scan of axis
+// e_s in {x, y, z} the TCP in {R} moves as c_R(s) = c_R + s w_R with
+// w_R = -Rz(-theta) e_s, and its offset from the line as v(s) = v + s w,
+// w = w_R - (w_R . d) d. The model's edge is where |v(s)| = r + w/2 =: R:
 //
-//   r = (|v| - r - w/2) / (sigma_edge |g|),
+//   |w|^2 s^2 + 2 b s + c = 0,   b = v . w,   c = |v|^2 - R^2,
 //
-// i.e. how far along its scan the edge should have been. |g| is bounded
-// below by kMinScanGain, so that a scan nearly tangent to the ball (where the
-// edge position is ill-defined) cannot dominate. An edge with no recorded
-// scan axis is whitened in distance units (|g| = 1).
+// whose root nearest the recorded edge (s = 0) is, in a form that stays
+// accurate for small c, s* = -c / (b + sign(b) sqrt(b^2 - |w|^2 c)). The
+// residual is r = -sign(b) s* / sigma_edge: to first order
+// (|v| - R) / (sigma_edge g), g = |b| / |v| = d|v|/ds, the edge-distance
+// error in edge-position units, and exact to all orders in the noise.
+// Where the scan runs nearly along the ball's surface (g below
+// kMinScanGain, the edge position is ill-defined) or no longer reaches it
+// (b^2 < |w|^2 c at the current parameters), the first-order form with g
+// bounded below by kMinScanGain is used. An edge with no recorded scan axis
+// is whitened in distance units (g = 1).
 //
 // Parameters: sensor rotation (Eigen quaternion x, y, z, w), sensor position,
 // tool offset, ball radius (1; held constant unless it is estimated).
@@ -72,14 +79,28 @@ class BeamEdgeError {
     const Eigen::Matrix<T, 3, 1> v = tcp_in_beam - tcp_in_beam.dot(d) * d;
     const T distance = v.norm();
 
-    // |g| = |v . dc_R/ds| / |v|; the scan direction is stored negated already.
-    T gain = T(1.0);
-    if (scan_direction_in_beam_.squaredNorm() > 0.0) {
-      using std::abs;
-      using std::max;
-      gain = max(abs(v.dot(scan_direction_in_beam_.cast<T>())) / distance, T(kMinScanGain));
+    const T edge_radius = radius_ptr[0] + T(half_width_);
+    if (scan_direction_in_beam_.squaredNorm() == 0.0) {
+      residual_ptr[0] = (distance - edge_radius) * T(inverse_sigma_);
+      return true;
     }
-    residual_ptr[0] = (distance - radius_ptr[0] - T(half_width_)) * T(inverse_sigma_) / gain;
+    using std::abs;
+    using std::sqrt;
+    // The scan direction is stored as dc_R/ds already (negated).
+    const Eigen::Matrix<T, 3, 1> w_r = scan_direction_in_beam_.cast<T>();
+    const Eigen::Matrix<T, 3, 1> w = w_r - w_r.dot(d) * d;
+    const T b = v.dot(w);
+    const T c = distance * distance - edge_radius * edge_radius;
+    const T discriminant = b * b - w.squaredNorm() * c;
+    const T gain = abs(b) / distance;
+    if (gain < T(kMinScanGain) || discriminant <= T(0.0)) {
+      using std::max;
+      residual_ptr[0] = (distance - edge_radius) * T(inverse_sigma_) / max(gain, T(kMinScanGain));
+      return true;
+    }
+    const T sign = b > T(0.0) ? T(1.0) : T(-1.0);
+    const T shift = -c / (b + sign * sqrt(discriminant));
+    residual_ptr[0] = -sign * shift * T(inverse_sigma_);
     return true;
   }
 

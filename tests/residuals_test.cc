@@ -82,15 +82,16 @@ TEST(BeamEdgeErrorTest, BeamWidthAndThetaByHand) {
 
 TEST(BeamEdgeErrorTest, ResidualIsTheEdgeShiftAlongTheScan) {
   // An edge recorded delta further along its y scan than the ball's true edge
-  // gives a residual of delta / sigma to first order.
+  // (y = 0.6) gives the residual delta / sigma exactly, for small and large
+  // shifts alike (the first-order form would be off by ~delta^2 / sigma).
   Params x;
   x.t[2] = 0.8;
-  for (double delta : {1e-4, -2e-4}) {
+  for (double delta : {1e-4, -2e-4, 0.05, -0.1}) {
     const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
                           SensorAxes{0.0, 0.6 + delta, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
     double r;
     ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
-    EXPECT_NEAR(r, delta / 0.01, 1e-3) << delta;  // Second-order term ~ delta^2 / sigma.
+    EXPECT_NEAR(r, delta / 0.01, 1e-10) << delta;
   }
   // In distance units (no scan axis) the same shift counts g = 0.6 times.
   const BeamEdgeError unknown(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
