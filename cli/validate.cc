@@ -52,7 +52,14 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
       out << "      " << a.observations.size() << " observations about "
           << (a.vertical ? "the vertical " : "") << "axis " << Vec3(a.axis_in_base, 4)
           << " through flange position " << Vec3(a.flange_position, 3) << ", span "
-          << Fixed(a.span_deg, 2) << " deg\n";
+          << Fixed(a.span_deg, 2) << " deg" << (a.vertical ? ", family " + std::to_string(a.family) : "") << "\n";
+    }
+    if (m.families > 0) {
+      out << "    families of vertical arcs: " << m.families << "; reorientations between them: "
+          << m.reorientations.size() << "\n";
+      for (const Reorientation& r : m.reorientations)
+        out << "      tool tilted by " << Fixed(r.tilt_deg, 2) << " deg between arcs " << r.from_arc << " and "
+            << r.to_arc << "\n";
     }
     out << "    rotation axes: " << m.rotation_axes.size() << "\n";
     for (size_t k = 0; k < m.rotation_axes.size(); ++k) {
