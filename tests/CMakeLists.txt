@@ -30,3 +30,12 @@ foreach(lib core residuals estimator sim motions bench)
   endif()
 endforeach()
 target_include_directories(beamcal_test_support INTERFACE ${PROJECT_SOURCE_DIR})
+
+# The exported package: install into a fresh prefix and build a project that
+# does find_package(beamcal) and links beamcal::estimator (label "install").
+add_test(NAME InstallAndConsume
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                 -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                 -DWORK_DIR=${PROJECT_BINARY_DIR}/install_consumer
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
+set_tests_properties(InstallAndConsume PROPERTIES LABELS install TIMEOUT 600)
