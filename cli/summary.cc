@@ -22,7 +22,7 @@ std::string ResultSummary(const std::string& name, const CalibrationResult& r) {
   std::ostringstream out;
   out << name << ": " << r.method << ", " << r.residuals.count << " residuals, "
       << r.residuals.outliers.size() << " outliers";
-  if (r.rank > 0) out << ", rank " << r.rank << "/" << r.covariance_labels.size();
+  if (!r.covariance_labels.empty()) out << ", rank " << r.rank << "/" << r.covariance_labels.size();
   out << ", " << Fixed(r.time_ms, 2) << " ms\n";
   const Eigen::Matrix3d rotation = r.base_from_sensor.RotationMatrix();
   out << "  sensor p " << Vec3(r.base_from_sensor.translation, 3) << " mm"

@@ -85,7 +85,11 @@ Eigen::MatrixXd MomentRows(const Eigen::Matrix2Xd& xy) {
 // generalized eigenproblem M A = eta N A, smallest positive eta. With
 // Y = (Z^T Z)^(1/2) = V S V^T from the SVD of Z this is the symmetric problem
 // Y N^-1 Y B = eta B, A = Y^-1 B (Chernov's SVD-based algorithms). N has one
-// negative eigenvalue, so one eta is negative and the wanted one is the next.
+// negative eigenvalue, so (Sylvester's law of inertia) exactly one eta is
+// negative and the wanted one is the next in ascending order. It is taken by
+// position, not by sign: on (nearly) exact data the wanted eta is ~0 and
+// rounding can make it negative, where "the first positive eta" would pick
+// a wrong circle.
 StatusOr<Circle> FitConstrained(const Eigen::Matrix2Xd& xy,
                                 const Eigen::Matrix4d& n) {
   const Eigen::MatrixXd z = MomentRows(xy);
@@ -98,11 +102,8 @@ StatusOr<Circle> FitConstrained(const Eigen::Matrix2Xd& xy,
   const Eigen::Matrix4d y_inv =
       v * s.cwiseInverse().asDiagonal() * v.transpose();
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(y * n.inverse() * y);
-  for (int k = 0; k < 4; ++k) {
-    if (eig.eigenvalues()(k) > 0.0)
-      return CircleFromAlgebraic(y_inv * eig.eigenvectors().col(k));
-  }
-  return NotACircle();
+  if (eig.info() != Eigen::Success) return NotACircle();
+  return CircleFromAlgebraic(y_inv * eig.eigenvectors().col(1));
 }
 
 // Pratt: B^2 + C^2 - 4AD = 1.

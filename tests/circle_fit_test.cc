@@ -252,5 +252,27 @@ TEST(CircleFitTest, KasaIsBiasedOnAShortArcAndHyperAndGeometricAreNot) {
   }
 }
 
+// Exact points of small circles far from the origin (after the paper's
+// reorientation the small circle can be micrometres wide at x = 600 mm):
+// rounding leaves the constrained fits' wanted eigenvalue at ~0 of either
+// sign, and every fit must still return the circle.
+TEST(CircleFitTest, ExactSmallCirclesFarFromTheOrigin) {
+  for (double radius : {1e-5, 4.4e-5, 1e-3, 1.0}) {
+    Eigen::Matrix2Xd p(2, 8);
+    for (int i = 0; i < 8; ++i)
+      p.col(i) = Eigen::Vector2d(600.0, 150.0) + radius * Eigen::Vector2d(std::cos(0.785 * i), std::sin(0.785 * i));
+    for (CircleFitMethod m : {CircleFitMethod::kKasa, CircleFitMethod::kPratt, CircleFitMethod::kTaubin,
+                              CircleFitMethod::kHyper, CircleFitMethod::kGeometric}) {
+      CircleFitOptions options;
+      options.method = m;
+      const StatusOr<CircleFitSummary> fit = FitCircle(p, options);
+      ASSERT_TRUE(fit.ok()) << CircleFitMethodName(m) << " " << radius << ": " << fit.status().message();
+      // Coordinates near 600 carry rounding of ~1e-13 mm.
+      EXPECT_NEAR(fit->circle.radius, radius, 1e-9) << CircleFitMethodName(m) << " " << radius;
+      EXPECT_NEAR((fit->circle.center - Eigen::Vector2d(600.0, 150.0)).norm(), 0.0, 1e-9) << CircleFitMethodName(m);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace beamcal

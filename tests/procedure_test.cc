@@ -45,14 +45,19 @@ TEST(ProcedureTest, PaperPlanNoiseFreeRecoversTheTruthExactly) {
   EXPECT_EQ(reorient, 2);
   EXPECT_EQ(circle, 7);
   EXPECT_EQ(run->procedure.robot_poses, static_cast<int>(s.observations.size()));
-  // Every estimator recovers the truth from exact locates.
-  for (Method m : {Method::kClosedForm, Method::kJoint, Method::kJointEdges}) {
-    EstimateOptions eo;
-    eo.method = m;
-    const StatusOr<CalibrationResult> r = Estimate(s, eo);
-    ASSERT_TRUE(r.ok()) << MethodName(m) << ": " << r.status().message();
-    EXPECT_LT(r->truth_error->tool_offset_mm[0].second.norm(), kExactMm) << MethodName(m);
-    EXPECT_LT(r->truth_error->sensor_p_mm, kExactMm) << MethodName(m);
+  // Every estimator recovers the truth from exact locates, the joint one
+  // from the closed-form and from the linear start alike.
+  for (Method m : {Method::kClosedForm, Method::kLinear, Method::kJoint, Method::kJointEdges}) {
+    for (Initialization init : {Initialization::kClosedForm, Initialization::kLinear}) {
+      EstimateOptions eo;
+      eo.method = m;
+      eo.joint.initialization = init;
+      const StatusOr<CalibrationResult> r = Estimate(s, eo);
+      ASSERT_TRUE(r.ok()) << MethodName(m) << ": " << r.status().message();
+      EXPECT_LT(r->truth_error->tool_offset_mm[0].second.norm(), kExactMm) << MethodName(m);
+      EXPECT_LT(r->truth_error->sensor_p_mm, kExactMm) << MethodName(m);
+      EXPECT_LT(r->truth_error->sensor_rot_deg, 1e-6) << MethodName(m);
+    }
   }
 }
 

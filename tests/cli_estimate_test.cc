@@ -1,0 +1,107 @@
+// End-to-end: beamcal simulate, estimate (file, folder, methods, exit codes,
+// --allow-partial), plan and demo through the program.
+#include <filesystem>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/session_io.h"
+#include "sim/synthetic.h"
+#include "tests/test_util.h"
+
+namespace beamcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+class CliEstimateTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = MakeTempDir(); }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return dir_ + "/" + name; }
+  std::string dir_;
+};
+
+TEST_F(CliEstimateTest, SimulateThenEstimateEveryMethod) {
+  const CommandOutput sim = RunBeamcal("simulate --scenario=paper --plan=paper --seed=3 --out=" + Path("s.json"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  for (const char* method : {"joint", "joint-edges", "closed-form", "closed-form-hyper", "linear"}) {
+    const std::string out = Path(std::string(method) + ".json");
+    const CommandOutput r = RunBeamcal("estimate --session=" + Path("s.json") + " --method=" + method + " --out=" + out);
+    ASSERT_EQ(r.exit_code, 0) << method << ": " << r.err;
+    EXPECT_NE(r.out.find("truth error"), std::string::npos) << r.out;
+    const StatusOr<CalibrationResult> result = ReadResultFile(out);
+    ASSERT_TRUE(result.ok()) << result.status().message();
+    EXPECT_EQ(result->method, method);
+    ASSERT_TRUE(result->truth_error.has_value());
+    // sigma_edge 0.01 mm: every method is within 0.2 mm (the closed form's
+    // tool error is ~0.02 mm RMS, the joint's ~0.003 mm).
+    EXPECT_LT(result->truth_error->tool_offset_mm[0].second.norm(), 0.2) << method;
+  }
+}
+
+TEST_F(CliEstimateTest, UnobservableIsExit3NamingTheMotionAndAllowPartialGivesNulls) {
+  // TCP held at one sensor point (pivot-like): rotation undetermined.
+  std::mt19937_64 rng(9);
+  const Scenario s = RandomScenario(&rng);
+  Session session = s.SessionSkeleton();
+  session.sensor.sigma_tcp = 0.01;
+  const Eigen::Vector3d tcp = TrueTcpInSensor(s, s.start_base_from_flange);
+  for (int j = 0; j < 8; ++j) {
+    const Eigen::Quaterniond r(Eigen::AngleAxisd(0.05 * j, Eigen::Vector3d(1, j % 2, 0).normalized()) *
+                               s.start_base_from_flange.rotation);
+    session.observations.push_back(
+        PointObservation(s, FlangeForTcp(s, r, tcp), "p" + std::to_string(j), Eigen::Vector3d::Constant(0.01), &rng));
+  }
+  ASSERT_TRUE(WriteSessionFile(session, Path("pivot.json")).ok());
+  const CommandOutput refused = RunBeamcal("estimate --session=" + Path("pivot.json") + " --out=" + Path("r.json"));
+  EXPECT_EQ(refused.exit_code, 3);
+  EXPECT_NE(refused.err.find("pivot-like"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(Path("r.json")));  // Nothing written on failure.
+
+  const CommandOutput partial =
+      RunBeamcal("estimate --allow-partial --session=" + Path("pivot.json") + " --out=" + Path("r.json"));
+  ASSERT_EQ(partial.exit_code, 0) << partial.err;
+  const std::string json = ReadAll(Path("r.json"));
+  EXPECT_NE(json.find("\"rot_deg\": [\n   null,\n   null,\n   null\n  ]"), std::string::npos) << json.substr(0, 800);
+  const StatusOr<CalibrationResult> r = ReadResultFile(Path("r.json"));
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->rank, 6);
+  EXPECT_FALSE(r->unobservable.empty());
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(r->tools[0].sigma[i].has_value());
+
+  // The closed form needs the paper's motions: exit 3 naming them.
+  const CommandOutput closed = RunBeamcal("estimate --method=closed-form --session=" + Path("pivot.json"));
+  EXPECT_EQ(closed.exit_code, 3);
+  EXPECT_NE(closed.err.find("translations"), std::string::npos) << closed.err;
+}
+
+TEST_F(CliEstimateTest, FolderOfSessionsWritesOneResultEach) {
+  fs::create_directories(Path("in"));
+  for (int seed : {1, 2}) {
+    const CommandOutput sim = RunBeamcal("simulate --scenario=random --plan=minimal --seed=" + std::to_string(seed) +
+                                         " --out=" + Path("in/s" + std::to_string(seed) + ".json"));
+    ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  }
+  const CommandOutput r = RunBeamcal("estimate --session=" + Path("in") + " --out=" + Path("out"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(ReadResultFile(Path("out/s1.json")).ok());
+  EXPECT_TRUE(ReadResultFile(Path("out/s2.json")).ok());
+  // --out must not overwrite the sessions.
+  EXPECT_EQ(RunBeamcal("estimate --session=" + Path("in") + " --out=" + Path("in")).exit_code, 2);
+}
+
+TEST_F(CliEstimateTest, PlanAndDemo) {
+  const CommandOutput plan = RunBeamcal("plan --scenario=paper --plan=minimal --out=" + Path("plan.json"));
+  ASSERT_EQ(plan.exit_code, 0) << plan.err;
+  const std::string json = ReadAll(Path("plan.json"));
+  EXPECT_NE(json.find("\"format\": \"beamcal-plan\""), std::string::npos);
+  EXPECT_NE(json.find("\"tool_p95_mm\""), std::string::npos);
+  const CommandOutput demo = RunBeamcal("demo");
+  ASSERT_EQ(demo.exit_code, 0) << demo.err;
+  for (const char* text : {"truth", "closed-form", "joint", "robot poses", "cycle time", "|dt| mm"})
+    EXPECT_NE(demo.out.find(text), std::string::npos) << text;
+}
+
+}  // namespace
+}  // namespace beamcal
