@@ -7,8 +7,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <functional>
 #include <map>
 #include <sstream>
+#include <unordered_map>
+#include <unordered_set>
 
 #include <nlohmann/json.hpp>
 
@@ -313,8 +316,11 @@ Status ReadEdge(const Json& v, const std::string& path, const SensorSpec& sensor
   return Status::Ok();
 }
 
-Status ReadObservation(const Json& v, const Session& session, Context* ctx,
-                       Observation* obs) {
+// Tool names, for lookups that stay fast with many tools.
+using ToolNames = std::unordered_set<std::string>;
+
+Status ReadObservation(const Json& v, const Session& session, const ToolNames& tools,
+                       Context* ctx, Observation* obs) {
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, "", *ctx));
   const Json* m;
   BEAMCAL_RETURN_IF_ERROR(Member(v, "id", true, "", *ctx, &m));
@@ -325,7 +331,7 @@ Status ReadObservation(const Json& v, const Session& session, Context* ctx,
   BEAMCAL_RETURN_IF_ERROR(Member(v, "tool", false, "", *ctx, &m));
   if (m) {
     BEAMCAL_RETURN_IF_ERROR(String(*m, "tool", *ctx, &obs->tool));
-    if (!session.FindTool(obs->tool))
+    if (!tools.count(obs->tool))
       return ctx->Error("tool", "unknown tool \"" + obs->tool + "\" (not under \"tools\")");
   } else if (session.tools.size() == 1) {
     obs->tool = session.tools[0].name;
@@ -364,7 +370,7 @@ Status ReadObservation(const Json& v, const Session& session, Context* ctx,
   return Status::Ok();
 }
 
-Status ReadTruth(const Json& v, const Context& ctx, Session* session) {
+Status ReadTruth(const Json& v, const ToolNames& tools, const Context& ctx, Session* session) {
   const std::string path = "truth";
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
   Truth truth;
@@ -376,7 +382,7 @@ Status ReadTruth(const Json& v, const Context& ctx, Session* session) {
     const std::string tools_path = Join(path, "tools");
     BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, tools_path, ctx));
     for (const auto& [name, value] : m->items()) {
-      if (!session->FindTool(name))
+      if (!tools.count(name))
         return ctx.Error(Join(tools_path, name), "unknown tool (not under \"tools\")");
       Eigen::Vector3d t;
       BEAMCAL_RETURN_IF_ERROR(Vector3(value, Join(tools_path, name), ctx, &t));
@@ -420,39 +426,366 @@ std::string ParseErrorText(const std::string& what) {
   return text;
 }
 
-struct TooDeep {};
+// ---------------------------------------------------------------------------
+// Streaming parse. A JSON value in memory costs 16 bytes or more (an object
+// member 48 plus its key), 10-20 times its text, so the reader never builds
+// the whole document: each observation is built, read and dropped in turn,
+// and the rest of the file is built within a byte budget.
 
+std::string FormatBytes(size_t bytes) {
+  if (bytes >= (size_t{1} << 20) && bytes % (size_t{1} << 20) == 0)
+    return std::to_string(bytes >> 20) + " MiB";
+  return std::to_string(bytes) + " bytes";
+}
+
+// Builds one JSON value from SAX events within a byte budget, refusing
+// duplicate keys. On failure, error_path() names the field being read.
+class ValueBuilder {
+ public:
+  // Starts a new value; `path` is its place in the document ("" for an
+  // observation, whose messages are scoped to it), `unit` what the budget
+  // is for (in messages).
+  void Start(std::string path, size_t budget, const char* unit) {
+    root_ = Json();
+    stack_.clear();
+    path_ = std::move(path);
+    bytes_ = 0;
+    budget_ = budget;
+    unit_ = unit;
+    active_ = true;
+  }
+  bool active() const { return active_; }
+  // The finished value; the builder is inactive again.
+  Json Take() {
+    active_ = false;
+    return std::move(root_);
+  }
+  // The value so far (for an observation's id in messages).
+  const Json& partial() const { return root_; }
+
+  // Each returns false (with error_path() and error()) on a problem. After
+  // Scalar() or End(), done() says whether the value is complete.
+  bool Scalar(Json value, size_t bytes = 0) { return Add(std::move(value), bytes, false); }
+  bool Begin(Json::value_t type) { return Add(Json(type), 0, true); }
+  bool Key(const std::string& key) {
+    Open& top = stack_.back();
+    const Json::object_t& object = *top.value->get_ptr<const Json::object_t*>();
+    // Small objects are searched; large ones keep their keys in a set.
+    constexpr size_t kSearched = 16;
+    bool duplicate = false;
+    if (object.size() < kSearched) {
+      for (const auto& member : object) duplicate = duplicate || member.first == key;
+    } else {
+      if (top.keys.empty())
+        for (const auto& member : object) top.keys.insert(member.first);
+      duplicate = !top.keys.insert(key).second;
+    }
+    top.key = key;
+    if (duplicate) return Fail(Where(), "duplicate key: given twice in one object");
+    return true;
+  }
+  void End() { stack_.pop_back(); }
+  bool done() const { return stack_.empty(); }
+
+  const std::string& error_path() const { return error_path_; }
+  const std::string& error() const { return error_; }
+
+ private:
+  struct Open {
+    Json* value;
+    std::string key;                       // Objects: the member being read.
+    std::unordered_set<std::string> keys;  // Objects: filled once large.
+  };
+
+  bool Add(Json value, size_t bytes, bool container) {
+    // A value, plus room for its container's growth; members also pay for
+    // the key slot.
+    bytes_ += 2 * sizeof(Json) + bytes;
+    if (!stack_.empty() && stack_.back().value->is_object())
+      bytes_ += sizeof(Json::object_t::value_type) + stack_.back().key.size();
+    if (bytes_ > budget_)
+      return Fail(Where(), "too large: more than " + FormatBytes(budget_) + " of JSON in " + unit_);
+    Json* slot;
+    if (stack_.empty()) {
+      root_ = std::move(value);
+      slot = &root_;
+    } else if (stack_.back().value->is_array()) {
+      auto& array = *stack_.back().value->get_ptr<Json::array_t*>();
+      array.push_back(std::move(value));
+      slot = &array.back();
+    } else {
+      // Appended without ordered_map's linear search: Key() has checked it.
+      auto& members = static_cast<Json::object_t::Container&>(*stack_.back().value->get_ptr<Json::object_t*>());
+      members.emplace_back(stack_.back().key, std::move(value));
+      slot = &members.back().second;
+    }
+    // A child is always its container's last element while it is open, so
+    // the pointers on the stack stay valid.
+    if (container) stack_.push_back(Open{slot, std::string(), {}});
+    return true;
+  }
+
+  // The field a new value goes to: a member by its key, an array element by
+  // its array.
+  std::string Where() const {
+    std::string path = path_;
+    for (size_t i = 0; i < stack_.size(); ++i) {
+      const Json& v = *stack_[i].value;
+      if (v.is_object()) {
+        path = Join(path, stack_[i].key);
+      } else if (i + 1 < stack_.size()) {
+        path = Index(path, v.size() - 1);
+      }
+    }
+    return path;
+  }
+
+  bool Fail(std::string path, std::string what) {
+    error_path_ = std::move(path);
+    error_ = std::move(what);
+    return false;
+  }
+
+  Json root_;
+  std::vector<Open> stack_;
+  std::string path_;
+  size_t bytes_ = 0;
+  size_t budget_ = 0;
+  const char* unit_ = "";
+  bool active_ = false;
+  std::string error_path_, error_;
+};
+
+// nlohmann's SAX interface for one pass over a document. It builds the
+// top-level members into `header` (or a non-object document into `root`),
+// except the elements of "observations" when `observations` is set: those
+// are built one at a time and handed to it, or skipped when it declines
+// them. Depth and size limits and syntax errors stop the parse; an
+// observation the callback refuses stops only the building (the rest is
+// still checked for syntax, whose errors come first).
+class DocumentSax {
+ public:
+  struct Observations {
+    // At the start of the observations array: build them now?
+    std::function<bool()> begin;
+    // One observation; an error stops further observations.
+    std::function<Status(size_t index, const Json& value)> read;
+  };
+
+  DocumentSax(const std::string& text, const std::string& name, const ReadOptions& options,
+              bool build_header, const Observations* observations)
+      : text_(text),
+        name_(name),
+        options_(options),
+        build_header_(build_header),
+        observations_(observations) {}
+
+  Json& root() { return root_; }
+  Json& header() { return header_; }
+  bool root_is_object() const { return root_is_object_; }
+  bool saw_observations() const { return saw_observations_; }
+  bool streamed() const { return streamed_; }
+  // A limit or syntax error (the pass stopped there).
+  const Status& error() const { return error_; }
+  // The first observation `observations` refused.
+  const Status& observation_error() const { return observation_error_; }
+
+  bool null() { return Scalar(Json(nullptr)); }
+  bool boolean(bool v) { return Scalar(Json(v)); }
+  bool number_integer(Json::number_integer_t v) { return Scalar(Json(v)); }
+  bool number_unsigned(Json::number_unsigned_t v) { return Scalar(Json(v)); }
+  bool number_float(Json::number_float_t v, const std::string&) { return Scalar(Json(v)); }
+  bool string(std::string& v) {
+    const size_t bytes = v.size();
+    return Scalar(Json(std::move(v)), bytes);
+  }
+  bool binary(Json::binary_t&) { return Fail(Context{name_, ""}.Error("", "binary data is not JSON")); }
+
+  bool start_object(size_t) { return Begin(Json::value_t::object); }
+  bool start_array(size_t) { return Begin(Json::value_t::array); }
+  bool end_object() { return End(); }
+  bool end_array() { return End(); }
+
+  bool key(std::string& k) {
+    if (builder_.active()) return builder_.Key(k) || BuilderFailed();
+    if (depth_ == 1) {
+      top_key_ = k;
+      if (build_header_ && !top_keys_.insert(k).second)
+        return Fail(Context{name_, ""}.Error(k, "duplicate key: given twice in one object"));
+    }
+    return true;
+  }
+
+  bool parse_error(size_t position, const std::string&, const nlohmann::detail::exception& e) {
+    std::string where;
+    if (e.id == 406) {
+      // A number too large for a double; position is just past it.
+      const std::string what = e.what();
+      const size_t open = what.find('\''), close = what.rfind('\'');
+      const size_t length = open != std::string::npos && close > open ? close - open - 1 : 0;
+      where = ":" + LineColumn(text_, position >= length ? position - length : 0);
+    } else {
+      where = ":" + LineColumn(text_, position == 0 ? 0 : position - 1);
+    }
+    // nlohmann reads a NUL byte as the end of the input.
+    const bool nul = position > 0 && position <= text_.size() && text_[position - 1] == '\0';
+    error_ = Status::InvalidInput(name_ + where + ": malformed JSON: " +
+                                  (nul ? std::string("a NUL byte (is this a text file?)")
+                                       : ParseErrorText(e.what())));
+    return false;
+  }
+
+ private:
+  enum class Target { kSkip, kRoot, kMember, kObservation };
+
+  // Where a value that starts now (outside the builder) goes.
+  Target Route() const {
+    if (depth_ == 0) return build_header_ ? Target::kRoot : Target::kSkip;
+    if (depth_ == 1) return build_header_ ? Target::kMember : Target::kSkip;
+    if (depth_ == 2 && in_observations_ && streaming_) return Target::kObservation;
+    return Target::kSkip;
+  }
+
+  bool Scalar(Json v, size_t bytes = 0) {
+    if (!builder_.active()) {
+      if (depth_ == 2 && in_observations_) ++observation_index_;
+      const Target target = Route();
+      if (target == Target::kSkip) return true;
+      StartBuilder(target);
+    }
+    if (!builder_.Scalar(std::move(v), bytes)) return BuilderFailed();
+    return builder_.done() ? Deliver() : true;
+  }
+
+  bool Begin(Json::value_t type) {
+    if (depth_ >= options_.max_depth)
+      return Fail(Status::InvalidInput(name_ + ": JSON nested deeper than " +
+                                       std::to_string(options_.max_depth) + " levels"));
+    if (!builder_.active()) {
+      if (depth_ == 0 && type == Json::value_t::object) {
+        root_is_object_ = true;
+        ++depth_;
+        return true;
+      }
+      if (depth_ == 1 && observations_ && top_key_ == "observations" && type == Json::value_t::array) {
+        // Built by an earlier pass, the header has no observations member.
+        saw_observations_ = true;
+        in_observations_ = true;
+        streaming_ = observations_->begin();
+        streamed_ = streaming_;
+        ++depth_;
+        return true;
+      }
+      if (depth_ == 2 && in_observations_) ++observation_index_;
+      const Target target = Route();
+      ++depth_;
+      if (target == Target::kSkip) return true;
+      StartBuilder(target);
+      return builder_.Begin(type) || BuilderFailed();
+    }
+    ++depth_;
+    return builder_.Begin(type) || BuilderFailed();
+  }
+
+  bool End() {
+    --depth_;
+    if (builder_.active()) {
+      builder_.End();
+      return builder_.done() ? Deliver() : true;
+    }
+    if (depth_ == 1) in_observations_ = false;
+    return true;
+  }
+
+  void StartBuilder(Target target) {
+    target_ = target;
+    const char* unit = target == Target::kObservation ? "one observation"
+                       : observations_                ? "the file outside the observations"
+                                                      : "the file";
+    builder_.Start(target == Target::kMember ? top_key_ : "", options_.max_json_bytes, unit);
+  }
+
+  bool Deliver() {
+    Json value = builder_.Take();
+    switch (target_) {
+      case Target::kRoot:
+        root_ = std::move(value);
+        break;
+      case Target::kMember:
+        // Unique: key() has checked.
+        static_cast<Json::object_t::Container&>(*header_.get_ptr<Json::object_t*>())
+            .emplace_back(top_key_, std::move(value));
+        break;
+      case Target::kObservation: {
+        const Status status = observations_->read(observation_index_ - 1, value);
+        if (!status.ok()) {
+          observation_error_ = status;
+          streaming_ = false;
+        }
+        break;
+      }
+      case Target::kSkip:
+        break;
+    }
+    return true;
+  }
+
+  // The builder's message, scoped like the reader's own.
+  bool BuilderFailed() {
+    Context ctx{name_, ""};
+    if (target_ == Target::kObservation) {
+      ctx.scope = Index("observations", observation_index_ - 1);
+      const Json& partial = builder_.partial();
+      if (partial.is_object()) {
+        const auto id = partial.find("id");
+        if (id != partial.end() && id->is_string() && !id->get_ref<const std::string&>().empty())
+          ctx.scope += " (id " + id->dump() + ")";
+      }
+    }
+    return Fail(ctx.Error(builder_.error_path(), builder_.error()));
+  }
+
+  bool Fail(Status status) {
+    error_ = std::move(status);
+    return false;
+  }
+
+  const std::string& text_;
+  const std::string& name_;
+  const ReadOptions& options_;
+  const bool build_header_;
+  const Observations* const observations_;
+
+  ValueBuilder builder_;
+  Target target_ = Target::kSkip;
+  Json root_;
+  Json header_ = Json::object();
+  bool root_is_object_ = false;
+  std::unordered_set<std::string> top_keys_;
+  std::string top_key_;
+  int depth_ = 0;  // Open containers.
+  bool in_observations_ = false;
+  bool saw_observations_ = false;
+  bool streaming_ = false;
+  bool streamed_ = false;
+  size_t observation_index_ = 0;  // Observations begun so far.
+  Status error_;
+  Status observation_error_;
+};
+
+// One pass over `text`; the handler's status says how it went.
+void RunPass(const std::string& text, DocumentSax* sax) {
+  Json::sax_parse(text, sax, Json::input_format_t::json, /*strict=*/true);
+}
+
+// The whole document, for files without observations (result files).
 StatusOr<Json> ParseJson(const std::string& text, const std::string& name,
                          const ReadOptions& options) {
   if (text.empty()) return Status::InvalidInput(name + ": the file is empty");
-  const int max_depth = options.max_depth;
-  const Json::parser_callback_t check_depth = [max_depth](int depth, Json::parse_event_t,
-                                                          Json&) {
-    if (depth > max_depth) throw TooDeep();
-    return true;
-  };
-  try {
-    return Json::parse(text, check_depth);
-  } catch (const TooDeep&) {
-    return Status::InvalidInput(name + ": JSON nested deeper than " +
-                                std::to_string(max_depth) + " levels");
-  } catch (const Json::parse_error& e) {
-    return Status::InvalidInput(name + ":" + LineColumn(text, e.byte == 0 ? 0 : e.byte - 1) +
-                                ": malformed JSON: " + ParseErrorText(e.what()));
-  } catch (const Json::out_of_range& e) {
-    // A number too large for a double: nlohmann names the literal but not
-    // where it is; find it.
-    const std::string what = e.what();
-    std::string where;
-    const size_t open = what.find('\''), close = what.rfind('\'');
-    if (open != std::string::npos && close > open) {
-      const size_t at = text.find(what.substr(open + 1, close - open - 1));
-      if (at != std::string::npos) where = ":" + LineColumn(text, at);
-    }
-    return Status::InvalidInput(name + where + ": malformed JSON: " + ParseErrorText(what));
-  } catch (const Json::exception& e) {
-    return Status::InvalidInput(name + ": malformed JSON: " + ParseErrorText(e.what()));
-  }
+  DocumentSax sax(text, name, options, /*build_header=*/true, nullptr);
+  RunPass(text, &sax);
+  if (!sax.error().ok()) return sax.error();
+  return sax.root_is_object() ? std::move(sax.header()) : std::move(sax.root());
 }
 
 Status CheckHeader(const Json& doc, const char* format, const Context& ctx) {
@@ -517,36 +850,76 @@ const char* ScanAxisName(ScanAxis axis) {
 
 StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
                                const ReadOptions& options) {
-  StatusOr<Json> parsed = ParseJson(text, name, options);
-  if (!parsed.ok()) return parsed.status();
-  const Json& doc = *parsed;
-  Context ctx{name, ""};
-  BEAMCAL_RETURN_IF_ERROR(CheckHeader(doc, "beamcal-session", ctx));
-
+  if (text.empty()) return Status::InvalidInput(name + ": the file is empty");
+  const Context ctx{name, ""};
   Session session;
-  const Json* m;
-  BEAMCAL_RETURN_IF_ERROR(Member(doc, "sensor", true, "", ctx, &m));
-  BEAMCAL_RETURN_IF_ERROR(ReadSensor(*m, ctx, &session.sensor));
-  BEAMCAL_RETURN_IF_ERROR(Member(doc, "tools", true, "", ctx, &m));
-  BEAMCAL_RETURN_IF_ERROR(ReadTools(*m, ctx, &session.tools));
-  BEAMCAL_RETURN_IF_ERROR(Member(doc, "priors", false, "", ctx, &m));
-  if (m) BEAMCAL_RETURN_IF_ERROR(ReadPriors(*m, ctx, &session.priors));
+  ToolNames tool_names;
+  std::unordered_map<std::string, size_t> index_of_id;
 
-  BEAMCAL_RETURN_IF_ERROR(Member(doc, "observations", true, "", ctx, &m));
-  BEAMCAL_RETURN_IF_ERROR(ExpectType(*m, Json::value_t::array, "an array", "observations", ctx));
-  session.observations.resize(m->size());
-  std::map<std::string, size_t> index_of_id;
-  for (size_t i = 0; i < m->size(); ++i) {
+  // The header, sensor and tools, checked once: when the observations begin
+  // (if they came first) or after the pass.
+  std::optional<Status> head;
+  auto read_head = [&](const Json& doc) {
+    if (!head) {
+      head = [&]() -> Status {
+        BEAMCAL_RETURN_IF_ERROR(CheckHeader(doc, "beamcal-session", ctx));
+        const Json* m;
+        BEAMCAL_RETURN_IF_ERROR(Member(doc, "sensor", true, "", ctx, &m));
+        BEAMCAL_RETURN_IF_ERROR(ReadSensor(*m, ctx, &session.sensor));
+        BEAMCAL_RETURN_IF_ERROR(Member(doc, "tools", true, "", ctx, &m));
+        BEAMCAL_RETURN_IF_ERROR(ReadTools(*m, ctx, &session.tools));
+        for (const Tool& t : session.tools) tool_names.insert(t.name);
+        return Status::Ok();
+      }();
+    }
+    return *head;
+  };
+  DocumentSax* pass = nullptr;
+  DocumentSax::Observations observations;
+  observations.begin = [&]() {
+    const Json& doc = pass->header();
+    // Observations before the header is complete wait for a second pass.
+    for (const char* key : {"format", "version", "sensor", "tools"})
+      if (doc.find(key) == doc.end()) return false;
+    return read_head(doc).ok();
+  };
+  observations.read = [&](size_t i, const Json& value) -> Status {
     Context obs_ctx{name, Index("observations", i)};
-    Observation& obs = session.observations[i];
-    BEAMCAL_RETURN_IF_ERROR(ReadObservation((*m)[i], session, &obs_ctx, &obs));
+    Observation obs;
+    BEAMCAL_RETURN_IF_ERROR(ReadObservation(value, session, tool_names, &obs_ctx, &obs));
     const auto [it, inserted] = index_of_id.emplace(obs.id, i);
     if (!inserted)
       return obs_ctx.Error("id", "duplicate of observations[" + std::to_string(it->second) + "]");
+    session.observations.push_back(std::move(obs));
+    return Status::Ok();
+  };
+
+  DocumentSax first(text, name, options, /*build_header=*/true, &observations);
+  pass = &first;
+  RunPass(text, &first);
+  // Syntax and limits first, then the header, the observations, the truth.
+  if (!first.error().ok()) return first.error();
+  if (!first.root_is_object()) return ExpectObject(first.root(), "", ctx);
+  const Json& doc = first.header();
+  BEAMCAL_RETURN_IF_ERROR(read_head(doc));
+  const Json* m;
+  BEAMCAL_RETURN_IF_ERROR(Member(doc, "priors", false, "", ctx, &m));
+  if (m) BEAMCAL_RETURN_IF_ERROR(ReadPriors(*m, ctx, &session.priors));
+  // A JSON null counts as missing, like every optional field.
+  BEAMCAL_RETURN_IF_ERROR(Member(doc, "observations", !first.saw_observations(), "", ctx, &m));
+  if (m) return ExpectType(*m, Json::value_t::array, "an array", "observations", ctx);
+  if (!first.observation_error().ok()) return first.observation_error();
+  if (!first.streamed()) {
+    DocumentSax second(text, name, options, /*build_header=*/false, &observations);
+    observations.begin = [] { return true; };
+    pass = &second;
+    RunPass(text, &second);
+    if (!second.error().ok()) return second.error();
+    if (!second.observation_error().ok()) return second.observation_error();
   }
 
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "truth", false, "", ctx, &m));
-  if (m) BEAMCAL_RETURN_IF_ERROR(ReadTruth(*m, ctx, &session));
+  if (m) BEAMCAL_RETURN_IF_ERROR(ReadTruth(*m, tool_names, ctx, &session));
   return session;
 }
 

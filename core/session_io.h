@@ -3,11 +3,14 @@
 // The reader validates everything and reports the first problem as
 // InvalidInput, naming the file, the observation (index and id) and the field:
 //   s.json: observations[3] (id "arc0-03"): flange.q_wxyz: norm 0.906 is not 1
-// Malformed JSON is reported with its line and column. Writers go through a
+// Malformed JSON is reported with its line and column; a key given twice in
+// one object is refused. Memory is bounded: observations are built and read
+// one at a time from the text (see ReadOptions). Writers go through a
 // temporary file and a rename, so a reader never sees a half-written file.
 #ifndef BEAMCAL_CORE_SESSION_IO_H_
 #define BEAMCAL_CORE_SESSION_IO_H_
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -21,6 +24,11 @@ struct ReadOptions {
   std::uintmax_t max_file_bytes = std::uintmax_t{1} << 30;
   // Deeper JSON nesting is refused (the format needs 5 levels).
   int max_depth = 32;
+  // JSON held in memory at once: one observation, or the rest of the file.
+  // The reader builds and reads the observations one at a time, so memory
+  // is the session itself plus this much (a JSON value costs 10-20 times
+  // its text).
+  size_t max_json_bytes = size_t{16} << 20;
 };
 
 // `name` is the file name used in messages.
