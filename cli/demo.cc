@@ -22,9 +22,11 @@ std::string Cell(const std::string& s, int width = 13) {
 }  // namespace
 
 int RunDemo() {
-  SimulationOptions options;  // The paper's scenario and sequence.
-  options.seed = FLAGS_seed;
-  options.sigma_edge = FLAGS_sigma_edge;
+  // The paper's scenario and sequence (demo takes only --seed and
+  // --sigma-edge; the other simulation flags keep their defaults).
+  StatusOr<SimulationOptions> parsed = SimulationOptionsFromFlags();
+  if (!parsed.ok()) return Fail(parsed.status());
+  SimulationOptions options = *parsed;
   std::cout << "beamcal demo: the paper's scenario (Lu et al. 2024, Tables II and III): sensor z-x-z angles "
                "(0.05, 0.08, 30) deg, t^B = (188.426, 233.443, -288.541) mm;\nsimulated actuated cross-beam "
                "sensor, sigma_edge "

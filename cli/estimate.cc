@@ -3,6 +3,7 @@
 #include <atomic>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <thread>
 
 #include "cli/commands.h"
@@ -60,6 +61,7 @@ StatusOr<EstimateOptions> OptionsFromFlags() {
   else return Status::InvalidInput("--loss: \"" + FLAGS_loss + "\" is not one of none, huber, cauchy");
   options.joint.allow_partial = FLAGS_allow_partial;
   options.joint.estimate_radius = FLAGS_estimate_radius;
+  if (FLAGS_threads < 0) return Status::InvalidInput("--threads: 0 (all cores) or more");
   if (FLAGS_estimate_radius && options.method != Method::kJointEdges)
     return Status::InvalidInput("--estimate-radius needs --method=joint-edges (radii come from the edges)");
   return options;
@@ -87,10 +89,22 @@ int RunEstimate() {
       if (fs::exists(FLAGS_out, ec) && !fs::is_directory(FLAGS_out, ec))
         return Fail(Status::InvalidInput("--out=" + FLAGS_out +
                                          ": with several sessions --out is a folder, and this is a file"));
-      for (size_t i = 0; i < paths->size(); ++i)
+      std::map<std::string, size_t> session_of_output;
+      for (size_t i = 0; i < paths->size(); ++i) {
         outputs[i] = (fs::path(FLAGS_out) / fs::path((*paths)[i]).filename()).string();
+        // Two sessions of one name (from different folders) would overwrite
+        // each other's result.
+        const auto [it, inserted] = session_of_output.emplace(outputs[i], i);
+        if (!inserted)
+          return Fail(Status::InvalidInput("--out=" + FLAGS_out + ": " + (*paths)[it->second] + " and " +
+                                           (*paths)[i] + " would both be written to " + outputs[i]));
+      }
     } else {
       outputs[0] = FLAGS_out;
+      if (FLAGS_out != "-") {
+        const Status out = CheckOutputFile(FLAGS_out);
+        if (!out.ok()) return Fail(out.WithPrefix("--out"));
+      }
     }
     for (size_t i = 0; i < outputs.size(); ++i) {
       std::error_code ec;

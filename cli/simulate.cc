@@ -1,4 +1,5 @@
 // beamcal simulate ... --out=FILE   and   beamcal plan ... --out=FILE
+#include <cmath>
 #include <iostream>
 
 #include "cli/commands.h"
@@ -24,7 +25,8 @@ StatusOr<SimulationOptions> SimulationOptionsFromFlags() {
   if (!(FLAGS_sigma_edge >= 0.0) || !(FLAGS_sigma_edge <= 1.0))
     return Status::InvalidInput("--sigma-edge: " + std::to_string(FLAGS_sigma_edge) + " is not in [0, 1] mm");
   o.sigma_edge = FLAGS_sigma_edge;
-  if (!(FLAGS_target_mm > 0.0)) return Status::InvalidInput("--target-mm must be positive");
+  if (!(FLAGS_target_mm > 0.0) || !std::isfinite(FLAGS_target_mm))
+    return Status::InvalidInput("--target-mm: " + std::to_string(FLAGS_target_mm) + " is not a positive number of mm");
   o.procedure.target_mm = FLAGS_target_mm;
   o.procedure.two_way = FLAGS_two_way;
   if (!(FLAGS_spurious >= 0.0 && FLAGS_spurious <= 1.0))
@@ -40,6 +42,8 @@ int RunSimulate() {
   if (FLAGS_out.empty()) return Fail(Status::InvalidInput("simulate needs --out=FILE for the session"));
   StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
   if (!options.ok()) return Fail(options.status());
+  const Status out = CheckOutputFile(FLAGS_out);
+  if (!out.ok()) return Fail(out.WithPrefix("--out"));
   StatusOr<SimulationRun> run = Simulate(*options);
   if (!run.ok()) return Fail(run.status());
   const ProcedureResult& p = run->procedure;
@@ -64,6 +68,8 @@ int RunPlan() {
   if (FLAGS_out.empty()) return Fail(Status::InvalidInput("plan needs --out=FILE for the plan"));
   StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
   if (!options.ok()) return Fail(options.status());
+  const Status out = CheckOutputFile(FLAGS_out);
+  if (!out.ok()) return Fail(out.WithPrefix("--out"));
   if (options->sigma_edge == 0.0)
     return Fail(Status::InvalidInput("--sigma-edge: the predicted precision needs a noise level above 0"));
   // The nominal run: the poses the adaptive procedure commands when every

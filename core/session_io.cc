@@ -1036,6 +1036,19 @@ Status WriteFileAtomically(const std::string& path, const std::string& content) 
   return Status::Ok();
 }
 
+Status CheckOutputFile(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return Status::InvalidInput(path + ": is a folder; give a file name");
+  const fs::path parent = fs::path(path).parent_path();
+  const fs::path folder = parent.empty() ? fs::path(".") : parent;
+  if (!fs::is_directory(folder, ec))
+    return Status::InvalidInput(path + ": the folder " + folder.string() + " does not exist");
+  if (::access(folder.c_str(), W_OK) != 0)
+    return Status::InvalidInput(path + ": cannot write into the folder " + folder.string());
+  return Status::Ok();
+}
+
 // ---------------------------------------------------------------------------
 // Result files.
 

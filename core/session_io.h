@@ -53,6 +53,10 @@ StatusOr<std::string> ReadFileToString(const std::string& path, std::uintmax_t m
 // Writes `content` to `path` through a temporary file in the same folder and
 // a rename: either the old file or the complete new one exists, never a part.
 Status WriteFileAtomically(const std::string& path, const std::string& content);
+// Whether a file can be written at `path` (its folder exists, it is not a
+// folder): InvalidInput naming what is wrong, so that a command can refuse a
+// bad --out before it does any work.
+Status CheckOutputFile(const std::string& path);
 
 }  // namespace beamcal
 
