@@ -69,14 +69,19 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
     return *options.initial;
   }
   // Observations with edges only get a TCP fitted to their edges, so that
-  // both algebraic methods see points.
-  Session with_points = session;
-  const auto points = InitializationPoints(session);
-  for (size_t i = 0; i < points.size(); ++i) with_points.observations[i].tcp_in_sensor = points[i];
-  with_points.observations.erase(
-      std::remove_if(with_points.observations.begin(), with_points.observations.end(),
-                     [](const Observation& o) { return !o.tcp_in_sensor; }),
-      with_points.observations.end());
+  // both algebraic methods see points (a copy only when some lack one).
+  const bool all_located = std::all_of(session.observations.begin(), session.observations.end(),
+                                       [](const Observation& o) { return o.tcp_in_sensor.has_value(); });
+  Session fitted;
+  if (!all_located) {
+    fitted = session;
+    const auto points = InitializationPoints(session);
+    for (size_t i = 0; i < points.size(); ++i) fitted.observations[i].tcp_in_sensor = points[i];
+    fitted.observations.erase(std::remove_if(fitted.observations.begin(), fitted.observations.end(),
+                                             [](const Observation& o) { return !o.tcp_in_sensor; }),
+                              fitted.observations.end());
+  }
+  const Session& with_points = all_located ? session : fitted;
 
   Status closed_form_status;
   if (options.initialization == Initialization::kAuto ||
