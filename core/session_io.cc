@@ -9,6 +9,7 @@
 #include <iomanip>
 #include <functional>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
@@ -572,10 +573,9 @@ class DocumentSax {
     std::function<Status(size_t index, const Json& value)> read;
   };
 
-  DocumentSax(const std::string& text, const std::string& name, const ReadOptions& options,
-              bool build_header, const Observations* observations)
-      : text_(text),
-        name_(name),
+  DocumentSax(const std::string& name, const ReadOptions& options, bool build_header,
+              const Observations* observations)
+      : name_(name),
         options_(options),
         build_header_(build_header),
         observations_(observations) {}
@@ -585,7 +585,7 @@ class DocumentSax {
   bool root_is_object() const { return root_is_object_; }
   bool saw_observations() const { return saw_observations_; }
   bool streamed() const { return streamed_; }
-  // A limit or syntax error (the pass stopped there).
+  // A limit error (the pass stopped there; syntax errors: syntax_error()).
   const Status& error() const { return error_; }
   // The first observation `observations` refused.
   const Status& observation_error() const { return observation_error_; }
@@ -616,24 +616,18 @@ class DocumentSax {
     return true;
   }
 
+  // Syntax errors (and numbers too large for a double) stop the pass; the
+  // source turns the byte position into a line and column.
   bool parse_error(size_t position, const std::string&, const nlohmann::detail::exception& e) {
-    std::string where;
-    if (e.id == 406) {
-      // A number too large for a double; position is just past it.
-      const std::string what = e.what();
-      const size_t open = what.find('\''), close = what.rfind('\'');
-      const size_t length = open != std::string::npos && close > open ? close - open - 1 : 0;
-      where = ":" + LineColumn(text_, position >= length ? position - length : 0);
-    } else {
-      where = ":" + LineColumn(text_, position == 0 ? 0 : position - 1);
-    }
-    // nlohmann reads a NUL byte as the end of the input.
-    const bool nul = position > 0 && position <= text_.size() && text_[position - 1] == '\0';
-    error_ = Status::InvalidInput(name_ + where + ": malformed JSON: " +
-                                  (nul ? std::string("a NUL byte (is this a text file?)")
-                                       : ParseErrorText(e.what())));
+    syntax_error_ = SyntaxError{position, e.id, e.what()};
     return false;
   }
+  struct SyntaxError {
+    size_t position;  // Bytes read when it was found.
+    int id;           // nlohmann's exception id (406: number overflow).
+    std::string what;
+  };
+  const std::optional<SyntaxError>& syntax_error() const { return syntax_error_; }
 
  private:
   enum class Target { kSkip, kRoot, kMember, kObservation };
@@ -750,7 +744,6 @@ class DocumentSax {
     return false;
   }
 
-  const std::string& text_;
   const std::string& name_;
   const ReadOptions& options_;
   const bool build_header_;
@@ -771,20 +764,82 @@ class DocumentSax {
   size_t observation_index_ = 0;  // Observations begun so far.
   Status error_;
   Status observation_error_;
+  std::optional<SyntaxError> syntax_error_;
 };
 
-// One pass over `text`; the handler's status says how it went.
-void RunPass(const std::string& text, DocumentSax* sax) {
-  Json::sax_parse(text, sax, Json::input_format_t::json, /*strict=*/true);
-}
+// Where the JSON comes from: a text in memory, or a file read from disk in
+// each pass (never held whole: its text would cost as much as the session).
+class JsonSource {
+ public:
+  static JsonSource Text(const std::string& text) { return JsonSource(&text, ""); }
+  static JsonSource File(const std::string& path) { return JsonSource(nullptr, path); }
+
+  // One pass; a limit or syntax error comes back as the status.
+  Status Parse(const std::string& name, DocumentSax* sax) const {
+    if (text_) {
+      Json::sax_parse(*text_, sax, Json::input_format_t::json, /*strict=*/true);
+    } else {
+      std::ifstream in(path_, std::ios::binary);
+      if (!in) return Status::InvalidInput(path_ + ": cannot open");
+      Json::sax_parse(in, sax, Json::input_format_t::json, /*strict=*/true);
+    }
+    if (!sax->error().ok()) return sax->error();
+    if (!sax->syntax_error()) return Status::Ok();
+    const DocumentSax::SyntaxError& e = *sax->syntax_error();
+    size_t at = e.position == 0 ? 0 : e.position - 1;
+    if (e.id == 406) {
+      // A number too large for a double: position is just past the literal
+      // nlohmann quotes.
+      const size_t open = e.what.find('\''), close = e.what.rfind('\'');
+      const size_t length = open != std::string::npos && close > open ? close - open - 1 : 0;
+      at = e.position >= length ? e.position - length : 0;
+    }
+    // nlohmann reads a NUL byte as the end of the input.
+    const bool nul = e.position > 0 && ByteAt(e.position - 1) == 0;
+    return Status::InvalidInput(name + ":" + LineColumn(at) + ": malformed JSON: " +
+                                (nul ? std::string("a NUL byte (is this a text file?)")
+                                     : ParseErrorText(e.what)));
+  }
+
+ private:
+  JsonSource(const std::string* text, std::string path) : text_(text), path_(std::move(path)) {}
+
+  // "line:column" of a byte offset.
+  std::string LineColumn(size_t byte) const {
+    if (text_) return beamcal::LineColumn(*text_, byte);
+    std::ifstream in(path_, std::ios::binary);
+    size_t line = 1, column = 1;
+    char c;
+    for (size_t i = 0; i < byte && in.get(c); ++i) {
+      if (c == '\n') {
+        ++line;
+        column = 1;
+      } else {
+        ++column;
+      }
+    }
+    return std::to_string(line) + ":" + std::to_string(column);
+  }
+
+  // The byte at an offset, -1 past the end.
+  int ByteAt(size_t byte) const {
+    if (text_) return byte < text_->size() ? static_cast<unsigned char>((*text_)[byte]) : -1;
+    std::ifstream in(path_, std::ios::binary);
+    in.seekg(static_cast<std::streamoff>(byte));
+    const int c = in.get();
+    return in ? c : -1;
+  }
+
+  const std::string* text_;
+  std::string path_;
+};
 
 // The whole document, for files without observations (result files).
 StatusOr<Json> ParseJson(const std::string& text, const std::string& name,
                          const ReadOptions& options) {
   if (text.empty()) return Status::InvalidInput(name + ": the file is empty");
-  DocumentSax sax(text, name, options, /*build_header=*/true, nullptr);
-  RunPass(text, &sax);
-  if (!sax.error().ok()) return sax.error();
+  DocumentSax sax(name, options, /*build_header=*/true, nullptr);
+  BEAMCAL_RETURN_IF_ERROR(JsonSource::Text(text).Parse(name, &sax));
   return sax.root_is_object() ? std::move(sax.header()) : std::move(sax.root());
 }
 
@@ -848,9 +903,10 @@ const char* ScanAxisName(ScanAxis axis) {
   return "";
 }
 
-StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
-                               const ReadOptions& options) {
-  if (text.empty()) return Status::InvalidInput(name + ": the file is empty");
+namespace {
+
+StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& name,
+                                   const ReadOptions& options) {
   const Context ctx{name, ""};
   Session session;
   ToolNames tool_names;
@@ -894,11 +950,10 @@ StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
     return Status::Ok();
   };
 
-  DocumentSax first(text, name, options, /*build_header=*/true, &observations);
+  DocumentSax first(name, options, /*build_header=*/true, &observations);
   pass = &first;
-  RunPass(text, &first);
   // Syntax and limits first, then the header, the observations, the truth.
-  if (!first.error().ok()) return first.error();
+  BEAMCAL_RETURN_IF_ERROR(source.Parse(name, &first));
   if (!first.root_is_object()) return ExpectObject(first.root(), "", ctx);
   const Json& doc = first.header();
   BEAMCAL_RETURN_IF_ERROR(read_head(doc));
@@ -910,11 +965,10 @@ StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
   if (m) return ExpectType(*m, Json::value_t::array, "an array", "observations", ctx);
   if (!first.observation_error().ok()) return first.observation_error();
   if (!first.streamed()) {
-    DocumentSax second(text, name, options, /*build_header=*/false, &observations);
+    DocumentSax second(name, options, /*build_header=*/false, &observations);
     observations.begin = [] { return true; };
     pass = &second;
-    RunPass(text, &second);
-    if (!second.error().ok()) return second.error();
+    BEAMCAL_RETURN_IF_ERROR(source.Parse(name, &second));
     if (!second.observation_error().ok()) return second.observation_error();
   }
 
@@ -923,7 +977,8 @@ StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
   return session;
 }
 
-StatusOr<std::string> ReadFileToString(const std::string& path, std::uintmax_t max_bytes) {
+// The size of a regular file of at most max_bytes.
+StatusOr<std::uintmax_t> InputFileSize(const std::string& path, std::uintmax_t max_bytes) {
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (ec || !std::filesystem::exists(status)) return Status::InvalidInput(path + ": no such file");
@@ -934,19 +989,34 @@ StatusOr<std::string> ReadFileToString(const std::string& path, std::uintmax_t m
   if (size > max_bytes)
     return Status::InvalidInput(path + ": " + std::to_string(size) + " bytes is larger than the " +
                                 std::to_string(max_bytes) + "-byte limit");
+  return size;
+}
+
+}  // namespace
+
+StatusOr<Session> ParseSession(const std::string& text, const std::string& name,
+                               const ReadOptions& options) {
+  if (text.empty()) return Status::InvalidInput(name + ": the file is empty");
+  return ParseSessionFrom(JsonSource::Text(text), name, options);
+}
+
+StatusOr<std::string> ReadFileToString(const std::string& path, std::uintmax_t max_bytes) {
+  const StatusOr<std::uintmax_t> size = InputFileSize(path, max_bytes);
+  if (!size.ok()) return size.status();
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::InvalidInput(path + ": cannot open");
-  std::string text(size, '\0');
-  in.read(text.data(), static_cast<std::streamsize>(size));
-  if (static_cast<std::uintmax_t>(in.gcount()) != size)
+  std::string text(*size, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(*size));
+  if (static_cast<std::uintmax_t>(in.gcount()) != *size)
     return Status::InvalidInput(path + ": read failed");
   return text;
 }
 
 StatusOr<Session> ReadSessionFile(const std::string& path, const ReadOptions& options) {
-  StatusOr<std::string> text = ReadFileToString(path, options.max_file_bytes);
-  if (!text.ok()) return text.status();
-  return ParseSession(*text, path, options);
+  const StatusOr<std::uintmax_t> size = InputFileSize(path, options.max_file_bytes);
+  if (!size.ok()) return size.status();
+  if (*size == 0) return Status::InvalidInput(path + ": the file is empty");
+  return ParseSessionFrom(JsonSource::File(path), path, options);
 }
 
 StatusOr<std::string> SessionToJson(const Session& session) {
