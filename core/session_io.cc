@@ -242,10 +242,13 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
   return Status::Ok();
 }
 
-Status ReadTools(const Json& v, const Context& ctx, std::vector<Tool>* tools) {
+Status ReadTools(const Json& v, const Context& ctx, size_t max_tools, std::vector<Tool>* tools) {
   const std::string path = "tools";
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
   if (v.empty()) return ctx.Error(path, "no tools: name at least one");
+  if (v.size() > max_tools)
+    return ctx.Error(path, std::to_string(v.size()) + " tools; a session may name at most " +
+                               std::to_string(max_tools));
   for (const auto& [name, spec] : v.items()) {
     const std::string tool_path = Join(path, name);
     if (name.empty()) return ctx.Error(path, "a tool has an empty name");
@@ -923,7 +926,7 @@ StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& 
         BEAMCAL_RETURN_IF_ERROR(Member(doc, "sensor", true, "", ctx, &m));
         BEAMCAL_RETURN_IF_ERROR(ReadSensor(*m, ctx, &session.sensor));
         BEAMCAL_RETURN_IF_ERROR(Member(doc, "tools", true, "", ctx, &m));
-        BEAMCAL_RETURN_IF_ERROR(ReadTools(*m, ctx, &session.tools));
+        BEAMCAL_RETURN_IF_ERROR(ReadTools(*m, ctx, options.max_tools, &session.tools));
         for (const Tool& t : session.tools) tool_names.insert(t.name);
         return Status::Ok();
       }();

@@ -29,6 +29,9 @@ struct ReadOptions {
   // is the session itself plus this much (a JSON value costs 10-20 times
   // its text).
   size_t max_json_bytes = size_t{16} << 20;
+  // More tools are refused: a cell has a handful, and the estimate's cost
+  // grows with the cube of the unknowns (3 per tool; 500 tools took 190 s).
+  size_t max_tools = 64;
 };
 
 // `name` is the file name used in messages.
