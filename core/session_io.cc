@@ -22,6 +22,11 @@ namespace {
 using Json = nlohmann::ordered_json;
 
 constexpr double kQuaternionNormTolerance = 1e-6;
+// Numbers beyond this (1000 km, or a million turns) are not a cell's; they
+// would overflow the estimators' squares (1e200^2 is inf) into NaN.
+constexpr double kMaxMagnitude = 1e9;
+// Noise levels below this (a picometre) would blow up the whitened residuals.
+constexpr double kMinSigma = 1e-9;
 
 std::string FormatNumber(double v) {
   std::ostringstream s;
@@ -85,6 +90,17 @@ Status Number(const Json& v, const std::string& path, const Context& ctx, double
   if (!v.is_number()) return ctx.Error(path, std::string("expected a number, got ") + v.type_name());
   *out = v.get<double>();
   if (!std::isfinite(*out)) return ctx.Error(path, "is not a finite number");
+  if (std::abs(*out) > kMaxMagnitude)
+    return ctx.Error(path, FormatNumber(*out) + " is out of range (at most " + FormatNumber(kMaxMagnitude) +
+                               " in magnitude; lengths are mm, angles degrees)");
+  return Status::Ok();
+}
+
+// A 1-sigma noise level, mm.
+Status Sigma(const Json& v, const std::string& path, const Context& ctx, double* out) {
+  BEAMCAL_RETURN_IF_ERROR(Number(v, path, ctx, out));
+  if (!(*out > 0.0)) return ctx.Error(path, FormatNumber(*out) + " is not positive");
+  if (*out < kMinSigma) return ctx.Error(path, FormatNumber(*out) + " mm is below " + FormatNumber(kMinSigma) + " mm");
   return Status::Ok();
 }
 
@@ -221,22 +237,23 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_tcp", false, path, ctx, &m));
   if (m) {
     double s;
-    BEAMCAL_RETURN_IF_ERROR(PositiveNumber(*m, Join(path, "sigma_tcp"), ctx, &s));
+    BEAMCAL_RETURN_IF_ERROR(Sigma(*m, Join(path, "sigma_tcp"), ctx, &s));
     sensor->sigma_tcp = s;
   }
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_tcp_xyz", false, path, ctx, &m));
   if (m) {
-    Eigen::Vector3d s;
     const std::string p = Join(path, "sigma_tcp_xyz");
-    BEAMCAL_RETURN_IF_ERROR(Vector3(*m, p, ctx, &s));
-    for (int i = 0; i < 3; ++i)
-      if (!(s[i] > 0.0)) return ctx.Error(Index(p, i), FormatNumber(s[i]) + " is not positive");
+    if (!m->is_array() || m->size() != 3)
+      return ctx.Error(p, "expected an array of 3 numbers, got " +
+                              (m->is_array() ? std::to_string(m->size()) + " entries" : std::string(m->type_name())));
+    Eigen::Vector3d s;
+    for (int i = 0; i < 3; ++i) BEAMCAL_RETURN_IF_ERROR(Sigma((*m)[i], Index(p, i), ctx, &s[i]));
     sensor->sigma_tcp_xyz = s;
   }
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_edge", false, path, ctx, &m));
   if (m) {
     double s;
-    BEAMCAL_RETURN_IF_ERROR(PositiveNumber(*m, Join(path, "sigma_edge"), ctx, &s));
+    BEAMCAL_RETURN_IF_ERROR(Sigma(*m, Join(path, "sigma_edge"), ctx, &s));
     sensor->sigma_edge = s;
   }
   return Status::Ok();
@@ -282,7 +299,7 @@ Status ReadPriors(const Json& v, const Context& ctx, Priors* priors) {
     BEAMCAL_RETURN_IF_ERROR(Member(*m, "value", true, p, ctx, &f));
     BEAMCAL_RETURN_IF_ERROR(Number(*f, Join(p, "value"), ctx, &prior.value));
     BEAMCAL_RETURN_IF_ERROR(Member(*m, "sigma", true, p, ctx, &f));
-    BEAMCAL_RETURN_IF_ERROR(PositiveNumber(*f, Join(p, "sigma"), ctx, &prior.sigma));
+    BEAMCAL_RETURN_IF_ERROR(Sigma(*f, Join(p, "sigma"), ctx, &prior.sigma));
     priors->sensor_height = prior;
   }
   return Status::Ok();
