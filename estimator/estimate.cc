@@ -1,6 +1,7 @@
 #include "estimator/estimate.h"
 
 #include <chrono>
+#include <cmath>
 
 #include "estimator/closed_form.h"
 #include "estimator/observability.h"
@@ -28,6 +29,27 @@ StatusOr<Method> ParseMethod(const std::string& name) {
 
 namespace {
 
+bool AllFinite(const CalibrationParameters& p) {
+  bool finite = p.base_from_sensor.translation.allFinite() && p.base_from_sensor.rotation.coeffs().allFinite();
+  for (const Eigen::Vector3d& t : p.tcp_in_flange) finite = finite && t.allFinite();
+  return finite;
+}
+
+// Every number a result file would hold. ResultToJson refuses non-finite
+// numbers too, but as a write failure after the summary was printed; a
+// non-finite estimate is a failed estimate.
+bool AllFinite(const CalibrationResult& r) {
+  auto finite = [](const std::optional<double>& v) { return !v || std::isfinite(*v); };
+  bool ok = r.base_from_sensor.translation.allFinite() && r.base_from_sensor.rotation.coeffs().allFinite() &&
+            r.covariance.allFinite() && std::isfinite(r.residuals.rms) && std::isfinite(r.residuals.max);
+  for (int i = 0; i < 3; ++i) ok = ok && finite(r.sensor_p_sigma[i]) && finite(r.sensor_rot_sigma_deg[i]);
+  for (const ToolResult& t : r.tools) {
+    ok = ok && t.offset.allFinite() && finite(t.radius) && finite(t.radius_sigma);
+    for (const auto& s : t.sigma) ok = ok && finite(s);
+  }
+  return ok;
+}
+
 // The algebraic estimate as a result: pose and offsets, the located-point
 // residuals at it, and what it leaves undetermined.
 StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEstimatorOptions& options) {
@@ -37,11 +59,18 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
   std::string how;
   StatusOr<CalibrationParameters> estimate = InitialEstimate(session, linear, &how);
   if (!estimate.ok()) return estimate.status();
+  if (!AllFinite(*estimate)) return Status::NotConverged("the linear estimate is not finite");
 
   ProblemOptions problem_options;
   problem_options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
   problem_options.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
   CalibrationProblem problem(session, *estimate, problem_options);
+  // Residuals that overflow make Ceres' Evaluate fail, which Information()
+  // does not expect.
+  double cost = 0.0;
+  if (!problem.problem().Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr) ||
+      !std::isfinite(cost))
+    return Status::NotConverged("the residuals of the linear estimate are not finite");
   const Observability observability = AnalyzeObservability(problem.Information(nullptr), problem,
                                                            session, *estimate, options.observability);
   if (!observability.complete() && !options.allow_partial) {
@@ -70,10 +99,8 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
   return result;
 }
 
-}  // namespace
-
-StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,
-                                     ClosedFormStages* stages) {
+StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateOptions& options,
+                                         ClosedFormStages* stages) {
   CHECK(options.Check());
   switch (options.method) {
     case Method::kJoint:
@@ -97,6 +124,17 @@ StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptio
       return LinearResult(session, options.joint);
   }
   return Status::InvalidInput("unknown method");
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,
+                                     ClosedFormStages* stages) {
+  StatusOr<CalibrationResult> result = EstimateWith(session, options, stages);
+  if (result.ok() && !AllFinite(*result))
+    return Status::NotConverged(std::string(MethodName(options.method)) +
+                                ": the estimate is not a finite number (the data overflow the arithmetic)");
+  return result;
 }
 
 }  // namespace beamcal

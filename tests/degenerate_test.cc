@@ -1,0 +1,296 @@
+// Degenerate data and failed solves: the estimator converges to the right
+// answer or says it failed (exit 3 unobservable, 4 not converged), and
+// never reports NaN or a number it cannot back.
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "bench/simulation.h"
+#include "core/session_io.h"
+#include "estimator/covariance.h"
+#include "estimator/estimate.h"
+#include "estimator/joint_estimator.h"
+#include "sim/scenario.h"
+#include "tests/synthetic.h"
+#include "tests/test_util.h"
+
+namespace beamcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Two solves of the same data that both converge find the same minimum up to
+// the solver's tolerances (relative 1e-12 on cost and parameters, about
+// 1e-9 mm on lengths of 1000 mm); 1e-5 mm is far above that and far below
+// the noise (0.01 mm per point). A different answer is a different local
+// minimum, which must have been refused.
+constexpr double kSameMinimumMm = 1e-5;
+constexpr double kSameMinimumDeg = 1e-6;
+
+bool HasNonFinite(const std::string& text) {
+  for (const char* word : {"nan", "NaN", "inf", "Inf"})
+    if (text.find(word) != std::string::npos) return true;
+  return false;
+}
+
+// Writes `session` to dir/name.json and returns the path.
+std::string Write(const Session& session, const std::string& dir, const std::string& name) {
+  const std::string path = dir + "/" + name + ".json";
+  const Status written = WriteSessionFile(session, path);
+  EXPECT_TRUE(written.ok()) << written.message();
+  return path;
+}
+
+class DegenerateCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = MakeTempDir(); }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Runs estimate on `path` with --out; checks the common contract: the exit
+  // code, nothing written unless it succeeded, no NaN anywhere.
+  CommandOutput Estimate(const std::string& path, const std::string& extra, int expected_exit) {
+    const std::string out = dir_ + "/result.json";
+    fs::remove(out);
+    const CommandOutput r = RunBeamcal("estimate --session=" + path + " --out=" + out + " " + extra);
+    EXPECT_EQ(r.exit_code, expected_exit) << r.err;
+    EXPECT_EQ(fs::exists(out), expected_exit == 0) << "--out written by a failed estimate";
+    EXPECT_FALSE(HasNonFinite(r.out)) << r.out;
+    EXPECT_FALSE(HasNonFinite(r.err)) << r.err;
+    if (fs::exists(out)) {
+      EXPECT_FALSE(HasNonFinite(ReadAll(out)));
+    }
+    return r;
+  }
+
+  std::string dir_;
+};
+
+// Pure translations: the tool offset and the sensor position trade off
+// (3 null directions). Exit 3 naming the remedy; --allow-partial writes the
+// determined rotation with nulls for the rest.
+TEST_F(DegenerateCliTest, TranslationsOnlyExit3AndAllowPartialWritesNulls) {
+  std::mt19937_64 rng(11);
+  const Scenario s = PaperScenario();
+  GeneralMotionOptions g;
+  g.max_rotation_deg = 0.0;
+  const std::string path = Write(MakeGeneralSession(s, g, &rng), dir_, "translations");
+  for (const char* method : {"joint", "linear"}) {
+    const CommandOutput r = Estimate(path, std::string("--method=") + method, 3);
+    EXPECT_NE(r.err.find("cannot be separated"), std::string::npos) << method << ": " << r.err;
+    EXPECT_NE(r.err.find("add rotations about two non-parallel axes"), std::string::npos) << r.err;
+  }
+  Estimate(path, "--allow-partial", 0);
+  const StatusOr<CalibrationResult> result = ReadResultFile(dir_ + "/result.json");
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  EXPECT_EQ(result->rank, 6);
+  EXPECT_FALSE(result->unobservable.empty());
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(result->sensor_rot_sigma_deg[i].has_value()) << "the rotation is determined by translations";
+    EXPECT_FALSE(result->tools[0].sigma[i].has_value()) << "an undetermined offset must have a null sigma";
+  }
+}
+
+// Translations and rotations, but the noise level in the session is ten
+// times too small: every point is 10 sigma off, the answer does not fit the
+// data, and the estimate is refused (exit 4) rather than reported.
+TEST_F(DegenerateCliTest, WrongNoiseLevelIsRefusedWithExit4) {
+  std::mt19937_64 rng(12);
+  const Scenario s = PaperScenario();
+  GeneralMotionOptions g;
+  g.poses = 20;
+  Session session = MakeGeneralSession(s, g, &rng);
+  session.sensor.sigma_tcp_xyz = Eigen::Vector3d::Constant(0.001);
+  const CommandOutput r = Estimate(Write(session, dir_, "wrong_sigma"), "", 4);
+  EXPECT_NE(r.err.find("do not fit the model"), std::string::npos) << r.err;
+}
+
+// A tool whose offset changed half-way (a collision): half the points do not
+// fit any one offset; refused (exit 4), not averaged.
+TEST_F(DegenerateCliTest, ToolThatChangedHalfWayIsRefusedWithExit4) {
+  std::mt19937_64 rng(13);
+  Scenario s = PaperScenario();
+  GeneralMotionOptions g;
+  g.poses = 20;
+  Session session = MakeGeneralSession(s, g, &rng);
+  s.tools[0].tcp_in_flange += Eigen::Vector3d(1.0, -0.5, 0.8);
+  for (size_t i = session.observations.size() / 2; i < session.observations.size(); ++i) {
+    Observation& o = session.observations[i];
+    o = PointObservation(s, o.base_from_flange, o.id, Eigen::Vector3d::Constant(0.01), &rng);
+  }
+  const CommandOutput r = Estimate(Write(session, dir_, "bent_tool"), "", 4);
+  EXPECT_NE(r.err.find("observations do not fit the model"), std::string::npos) << r.err;
+}
+
+// Too few points for any initial estimate: exit 3 with both initializers'
+// reasons, for every method.
+TEST_F(DegenerateCliTest, TwoPointsGiveNoInitialEstimate) {
+  std::mt19937_64 rng(14);
+  GeneralMotionOptions g;
+  g.poses = 2;
+  const std::string path = Write(MakeGeneralSession(PaperScenario(), g, &rng), dir_, "two_points");
+  const CommandOutput joint = Estimate(path, "", 3);
+  EXPECT_NE(joint.err.find("the closed form failed"), std::string::npos) << joint.err;
+  EXPECT_NE(joint.err.find("at least 3 located TCPs"), std::string::npos) << joint.err;
+  for (const char* method : {"joint-edges", "closed-form", "closed-form-hyper", "linear"})
+    Estimate(path, std::string("--method=") + method, 3);
+}
+
+// A noise-free session and starts far from the truth (given, as if both
+// initializers were off): from each start the estimate is exact or refused.
+TEST(DegenerateTest, BadStartsConvergeExactlyOrAreRefused) {
+  std::mt19937_64 rng(21);
+  const Scenario s = RandomScenario(&rng);
+  GeneralMotionOptions g;
+  g.sigma = Eigen::Vector3d::Zero();
+  g.write_sigma = false;
+  Session session = MakeGeneralSession(s, g, &rng);
+  session.sensor.sigma_tcp = 0.01;
+  const CalibrationParameters truth = TruthParameters(s);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  int converged = 0, refused = 0;
+  for (const double angle_deg : {5.0, 20.0, 45.0, 90.0, 135.0, 179.0}) {
+    for (const double offset_mm : {10.0, 100.0, 500.0}) {
+      CalibrationParameters start = truth;
+      const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      start.base_from_sensor.rotation =
+          Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * kDegToRad, axis)) * start.base_from_sensor.rotation;
+      start.base_from_sensor.translation += offset_mm * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      start.tcp_in_flange[0] += offset_mm * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      JointEstimatorOptions options;
+      options.initialization = Initialization::kGiven;
+      options.initial = start;
+      const StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+      if (!r.ok()) {
+        EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+        ++refused;
+        continue;
+      }
+      ++converged;
+      EXPECT_THAT(r->base_from_sensor, PoseNear(s.base_from_sensor, kSameMinimumDeg, kSameMinimumMm))
+          << "start " << angle_deg << " deg, " << offset_mm << " mm";
+      EXPECT_THAT(r->tools[0].offset, VectorNear(s.tools[0].tcp_in_flange, kSameMinimumMm))
+          << "start " << angle_deg << " deg, " << offset_mm << " mm";
+    }
+  }
+  std::printf("bad starts: %d converged to the truth, %d refused\n", converged, refused);
+  // The near starts are inside the basin of convergence.
+  EXPECT_GE(converged, 3);
+}
+
+// The same with noise: a converged answer from a bad start equals the one
+// from the initializers (same data, same minimum).
+TEST(DegenerateTest, BadStartsWithNoiseFindTheSameMinimumOrAreRefused) {
+  std::mt19937_64 rng(22);
+  const Scenario s = RandomScenario(&rng);
+  const Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
+  const StatusOr<CalibrationResult> reference = EstimateJoint(session, JointEstimatorOptions());
+  ASSERT_TRUE(reference.ok()) << reference.status().message();
+  std::normal_distribution<double> normal(0.0, 1.0);
+  int converged = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    CalibrationParameters start = TruthParameters(s);
+    const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    start.base_from_sensor.rotation =
+        Eigen::Quaterniond(Eigen::AngleAxisd((15.0 * trial) * kDegToRad, axis)) * start.base_from_sensor.rotation;
+    start.tcp_in_flange[0] += 20.0 * trial * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    JointEstimatorOptions options;
+    options.initialization = Initialization::kGiven;
+    options.initial = start;
+    const StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+    if (!r.ok()) {
+      EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+      continue;
+    }
+    ++converged;
+    EXPECT_THAT(r->base_from_sensor, PoseNear(reference->base_from_sensor, kSameMinimumDeg, kSameMinimumMm))
+        << "trial " << trial;
+    EXPECT_THAT(r->tools[0].offset, VectorNear(reference->tools[0].offset, kSameMinimumMm)) << "trial " << trial;
+  }
+  EXPECT_GE(converged, 1);
+}
+
+// Too few iterations to converge from a far start: refused, not reported.
+TEST(DegenerateTest, IterationLimitIsNotConverged) {
+  std::mt19937_64 rng(23);
+  const Scenario s = RandomScenario(&rng);
+  const Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
+  CalibrationParameters start = TruthParameters(s);
+  start.base_from_sensor.translation += Eigen::Vector3d(50, -40, 30);
+  start.tcp_in_flange[0] += Eigen::Vector3d(-30, 20, 40);
+  for (const LossType loss : {LossType::kNone, LossType::kHuber}) {
+    JointEstimatorOptions options;
+    options.initialization = Initialization::kGiven;
+    options.initial = start;
+    options.loss = loss;
+    options.solver.max_num_iterations = 1;
+    const StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+  }
+}
+
+// Minimal plans on random cells leave the algebraic initializers poorly
+// conditioned (with 8 located TCPs the linear estimate can be degrees off);
+// the joint estimate is still right or refused. Right: |dt|^2 within 26.6
+// traces of the bound (a 1-dof chi-square at 1 - 1e-6, the worst case of an
+// efficient estimate).
+TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone) {
+  double worst_linear_deg = 0.0;
+  int answered = 0;
+  for (uint64_t seed = 1; seed <= 16; ++seed) {
+    SimulationOptions o;
+    o.scenario = "random";
+    o.seed = seed;
+    o.procedure.plan = PlanKind::kMinimal;
+    const StatusOr<SimulationRun> run = Simulate(o);
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    if (!run->procedure.status.ok()) continue;
+    const Session& session = run->trial.session;
+    const CalibrationParameters truth = TruthOf(session);
+    EstimateOptions linear;
+    linear.method = Method::kLinear;
+    const StatusOr<CalibrationResult> l = beamcal::Estimate(session, linear);
+    if (l.ok()) worst_linear_deg = std::max(worst_linear_deg, l->truth_error->sensor_rot_deg);
+
+    const StatusOr<CalibrationResult> r = beamcal::Estimate(session, EstimateOptions());
+    if (!r.ok()) {
+      EXPECT_TRUE(r.status().code() == StatusCode::kNotConverged || r.status().code() == StatusCode::kUnobservable)
+          << r.status().message();
+      continue;
+    }
+    ++answered;
+    ProblemOptions po;
+    po.sigma_tcp = *session.sensor.TcpSigma();
+    const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, po);
+    ASSERT_TRUE(bound.ok());
+    const std::string tool = session.tools[0].name;
+    const double ratio = r->truth_error->tool_offset_mm[0].second.squaredNorm() / bound->ToolCovariance(tool).trace();
+    EXPECT_LE(ratio, 26.6) << "seed " << seed;
+  }
+  std::printf("minimal plans: %d answered; worst linear initial rotation error %.3f deg\n", answered,
+              worst_linear_deg);
+  EXPECT_GE(answered, 12);
+}
+
+// Numbers that overflow the arithmetic (the reader refuses them; a session
+// built in code can hold them): every method fails cleanly, none answers.
+TEST(DegenerateTest, EveryMethodRefusesNumbersThatOverflow) {
+  std::mt19937_64 rng(24);
+  const Scenario s = PaperScenario();
+  Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
+  session.observations[3].base_from_flange.translation.x() = 1e300;
+  *session.observations[5].tcp_in_sensor = Eigen::Vector3d(-1e300, 1e300, 1e300);
+  for (const Method method :
+       {Method::kJoint, Method::kJointEdges, Method::kClosedForm, Method::kClosedFormHyper, Method::kLinear}) {
+    EstimateOptions options;
+    options.method = method;
+    const StatusOr<CalibrationResult> r = beamcal::Estimate(session, options);
+    EXPECT_FALSE(r.ok()) << MethodName(method) << " answered";
+  }
+}
+
+}  // namespace
+}  // namespace beamcal
