@@ -33,6 +33,12 @@ if(BEAMCAL_SANITIZE OR BEAMCAL_FUZZ)
   endif()
   add_compile_options(${sanitize_flags})
   add_link_options(-fsanitize=address,undefined)
+  # Under ASan, Eigen stops trusting glibc's 16-byte malloc alignment and
+  # allocates its own way, while the system's libceres (built without ASan)
+  # uses malloc as is: matrices made in one and freed in the other corrupt
+  # the heap. glibc and ASan both return 16-byte aligned blocks, so restore
+  # libceres' assumption.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 include(GNUInstallDirs)
