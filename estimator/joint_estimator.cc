@@ -119,16 +119,17 @@ using Clock = std::chrono::steady_clock;
 struct SolveOutcome {
   ceres::Solver::Summary summary;
   CalibrationParameters parameters;
+  std::shared_ptr<CalibrationProblem> problem;  // At `parameters`.
 };
 
 // Builds the problem for `options` from `start`, solves it.
 StatusOr<SolveOutcome> Solve(const Session& session, const ProblemOptions& options,
                              const ceres::Solver::Options& solver_options,
                              const CalibrationParameters& start) {
-  CalibrationProblem problem(session, start, options);
   SolveOutcome out;
-  ceres::Solve(solver_options, &problem.problem(), &out.summary);
-  out.parameters = problem.Parameters();
+  out.problem = std::make_shared<CalibrationProblem>(session, start, options);
+  ceres::Solve(solver_options, &out.problem->problem(), &out.summary);
+  out.parameters = out.problem->Parameters();
   bool finite = out.parameters.base_from_sensor.translation.allFinite() &&
                 out.parameters.base_from_sensor.rotation.coeffs().allFinite();
   for (const auto& t : out.parameters.tcp_in_flange) finite = finite && t.allFinite();
@@ -284,7 +285,13 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   } else {
     ProblemOptions robust = problem_options;
     robust.loss = options.loss;
-    StatusOr<SolveOutcome> robust_solve = Solve(session, robust, options.solver, parameters);
+    // The robust fit only decides the outliers (to within the chi-square
+    // threshold, thousands of times coarser than 1e-8 relative); the inlier
+    // fit below keeps the tight tolerances.
+    ceres::Solver::Options robust_solver = options.solver;
+    robust_solver.function_tolerance = std::max(robust_solver.function_tolerance, 1e-8);
+    robust_solver.parameter_tolerance = std::max(robust_solver.parameter_tolerance, 1e-8);
+    StatusOr<SolveOutcome> robust_solve = Solve(session, robust, robust_solver, parameters);
     if (!robust_solve.ok()) return robust_solve.status();
     est.iterations += static_cast<int>(robust_solve->summary.iterations.size());
     CalibrationParameters current = robust_solve->parameters;
@@ -339,7 +346,8 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     est.observability = AnalyzeObservability(*information / scale, *problem, session, parameters,
                                              options.observability);
   };
-  auto problem = std::make_unique<CalibrationProblem>(session, parameters, final_options);
+  // The final solve's problem is the inliers' at their estimate.
+  std::shared_ptr<CalibrationProblem> problem = final_solve.problem;
   Eigen::MatrixXd information;
   int num_residuals = 0;
   analyze(problem.get(), &information, &num_residuals);
@@ -360,7 +368,9 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     est.iterations += static_cast<int>(pinned->summary.iterations.size());
     est.summary = pinned->summary;
     parameters = pinned->parameters;
-    problem = std::make_unique<CalibrationProblem>(session, parameters, final_options);
+    // The prior is not a measurement: Information() and the residuals leave
+    // it out, and the partial covariance comes from the information.
+    problem = pinned->problem;
     analyze(problem.get(), &information, &num_residuals);
   }
   if (est.summary.termination_type != ceres::CONVERGENCE &&

@@ -52,13 +52,13 @@ class BeamEdgeError {
   BeamEdgeError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
                 const SensorAxes& axes, double beam_deg, double half_width, ScanAxis scan,
                 double sigma_edge)
-      : flange_rotation_(flange_rotation),
+      : flange_rotation_(flange_rotation.toRotationMatrix()),
         flange_position_(flange_position),
         axes_position_(axes.Position()),
-        sensor_from_beam_rotation_(RotZ(axes.theta_deg * kDegToRad)),
-        beam_direction_(std::cos(beam_deg * kDegToRad), std::sin(beam_deg * kDegToRad), 0.0),
+        offset_from_line_(OffsetFromLine(axes, beam_deg)),
         half_width_(half_width),
-        scan_direction_in_beam_(ScanDirectionInBeam(axes, scan)),
+        scan_offset_rate_(OffsetFromLine(axes, beam_deg) * -ScanAxisInSensor(scan)),
+        has_scan_(ScanAxisInSensor(scan).squaredNorm() > 0.0),
         inverse_sigma_(1.0 / sigma_edge) {}
 
   template <typename T>
@@ -69,26 +69,24 @@ class BeamEdgeError {
     Eigen::Map<const Eigen::Matrix<T, 3, 1>> sensor_position(sensor_position_ptr);
     Eigen::Map<const Eigen::Matrix<T, 3, 1>> tcp_in_flange(tcp_in_flange_ptr);
 
-    const Eigen::Matrix<T, 3, 1> tcp_in_base =
-        flange_rotation_.cast<T>() * tcp_in_flange + flange_position_.cast<T>();
+    // Known quantities stay double: mixed products do not carry derivatives
+    // of constants.
+    const Eigen::Matrix<T, 3, 1> tcp_in_base = flange_rotation_ * tcp_in_flange + flange_position_;
     const Eigen::Matrix<T, 3, 1> tcp_in_sensor =
         sensor_rotation.conjugate() * (tcp_in_base - sensor_position);
-    const Eigen::Matrix<T, 3, 1> tcp_in_beam =
-        sensor_from_beam_rotation_.transpose().cast<T>() * (tcp_in_sensor - axes_position_.cast<T>());
-    const Eigen::Matrix<T, 3, 1> d = beam_direction_.cast<T>();
-    const Eigen::Matrix<T, 3, 1> v = tcp_in_beam - tcp_in_beam.dot(d) * d;
+    // v = (I - d d^T) Rz(-theta) (c_S - q): the TCP's offset from the line.
+    const Eigen::Matrix<T, 3, 1> v = offset_from_line_ * (tcp_in_sensor - axes_position_);
     const T distance = v.norm();
 
     const T edge_radius = radius_ptr[0] + T(half_width_);
-    if (scan_direction_in_beam_.squaredNorm() == 0.0) {
+    if (!has_scan_) {
       residual_ptr[0] = (distance - edge_radius) * T(inverse_sigma_);
       return true;
     }
     using std::abs;
     using std::sqrt;
-    // The scan direction is stored as dc_R/ds already (negated).
-    const Eigen::Matrix<T, 3, 1> w_r = scan_direction_in_beam_.cast<T>();
-    const Eigen::Matrix<T, 3, 1> w = w_r - w_r.dot(d) * d;
+    // w = dv/ds along the scan.
+    const Eigen::Vector3d& w = scan_offset_rate_;
     const T b = v.dot(w);
     const T c = distance * distance - edge_radius * edge_radius;
     const T discriminant = b * b - w.squaredNorm() * c;
@@ -112,23 +110,29 @@ class BeamEdgeError {
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 
  private:
-  // dc_R/ds for a scan of one axis of {S}; zero when the axis is unknown (or
-  // theta, whose edges carry angular noise this model does not whiten).
-  static Eigen::Vector3d ScanDirectionInBeam(const SensorAxes& axes, ScanAxis scan) {
-    Eigen::Vector3d e = Eigen::Vector3d::Zero();
-    if (scan == ScanAxis::kX) e = Eigen::Vector3d::UnitX();
-    if (scan == ScanAxis::kY) e = Eigen::Vector3d::UnitY();
-    if (scan == ScanAxis::kZ) e = Eigen::Vector3d::UnitZ();
-    return -(RotZ(axes.theta_deg * kDegToRad).transpose() * e);
+  // (I - d d^T) Rz(-theta): from c_S - q to the TCP's offset from beam d.
+  static Eigen::Matrix3d OffsetFromLine(const SensorAxes& axes, double beam_deg) {
+    const Eigen::Vector3d d(std::cos(beam_deg * kDegToRad), std::sin(beam_deg * kDegToRad), 0.0);
+    return (Eigen::Matrix3d::Identity() - d * d.transpose()) * RotZ(axes.theta_deg * kDegToRad).transpose();
+  }
+  // The sensor axis of a scan of x, y or z; zero when the axis is unknown
+  // (or theta, whose edges carry angular noise this model does not whiten).
+  static Eigen::Vector3d ScanAxisInSensor(ScanAxis scan) {
+    if (scan == ScanAxis::kX) return Eigen::Vector3d::UnitX();
+    if (scan == ScanAxis::kY) return Eigen::Vector3d::UnitY();
+    if (scan == ScanAxis::kZ) return Eigen::Vector3d::UnitZ();
+    return Eigen::Vector3d::Zero();
   }
 
-  const Eigen::Quaterniond flange_rotation_;
+  const Eigen::Matrix3d flange_rotation_;
   const Eigen::Vector3d flange_position_;
   const Eigen::Vector3d axes_position_;
-  const Eigen::Matrix3d sensor_from_beam_rotation_;
-  const Eigen::Vector3d beam_direction_;
+  const Eigen::Matrix3d offset_from_line_;
   const double half_width_;
-  const Eigen::Vector3d scan_direction_in_beam_;
+  // dv/ds: the offset's rate along the scan, (I - d d^T) Rz(-theta) (-e_s)
+  // (moving R by +s e_s moves the TCP by -s e_s relative to it).
+  const Eigen::Vector3d scan_offset_rate_;
+  const bool has_scan_;
   const double inverse_sigma_;
 };
 

@@ -25,7 +25,7 @@ class TcpPointError {
  public:
   TcpPointError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
                 const Eigen::Vector3d& tcp_in_sensor, const Eigen::Vector3d& sigma)
-      : flange_rotation_(flange_rotation),
+      : flange_rotation_(flange_rotation.toRotationMatrix()),
         flange_position_(flange_position),
         tcp_in_sensor_(tcp_in_sensor),
         inverse_sigma_(sigma.cwiseInverse()) {}
@@ -37,13 +37,14 @@ class TcpPointError {
     Eigen::Map<const Eigen::Matrix<T, 3, 1>> sensor_position(sensor_position_ptr);
     Eigen::Map<const Eigen::Matrix<T, 3, 1>> tcp_in_flange(tcp_in_flange_ptr);
 
-    const Eigen::Matrix<T, 3, 1> tcp_in_base =
-        flange_rotation_.cast<T>() * tcp_in_flange + flange_position_.cast<T>();
+    // Known quantities stay double: mixed products do not carry derivatives
+    // of constants.
+    const Eigen::Matrix<T, 3, 1> tcp_in_base = flange_rotation_ * tcp_in_flange + flange_position_;
     const Eigen::Matrix<T, 3, 1> predicted =
         sensor_rotation.conjugate() * (tcp_in_base - sensor_position);
 
     Eigen::Map<Eigen::Matrix<T, 3, 1>> residuals(residuals_ptr);
-    residuals = (predicted - tcp_in_sensor_.cast<T>()).cwiseProduct(inverse_sigma_.cast<T>());
+    residuals = inverse_sigma_.asDiagonal() * (predicted - tcp_in_sensor_);
     return true;
   }
 
@@ -55,7 +56,7 @@ class TcpPointError {
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 
  private:
-  const Eigen::Quaterniond flange_rotation_;
+  const Eigen::Matrix3d flange_rotation_;
   const Eigen::Vector3d flange_position_;
   const Eigen::Vector3d tcp_in_sensor_;
   const Eigen::Vector3d inverse_sigma_;
