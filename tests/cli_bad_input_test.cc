@@ -126,19 +126,22 @@ TEST_F(CliBadInputTest, EstimateRejectsEveryMalformedSessionOfTheCorpus) {
 // Numbers that overflow to infinity (JSON has no NaN or Inf), the literals
 // themselves, and finite numbers too large for a cell.
 TEST_F(CliBadInputTest, OverflowingAndNonFiniteNumbers) {
-  ExpectBothRefuse("overflow.json", Replace(good_, "[0.1, -0.2, 40.5]", "[0.1, 1e999, 40.5]"),
-                   "overflow.json:26:22: malformed JSON: number overflow parsing '1e999'");
-  ExpectBothRefuse("negative_overflow.json", Replace(good_, "[612.0, 140.2, 701.5]", "[-1e400, 140.2, 701.5]"),
-                   "malformed JSON: number overflow parsing '-1e400'");
-  ExpectBothRefuse("sigma_overflow.json", Replace(good_, "\"sigma_tcp\": 0.01", "\"sigma_tcp\": 1e999"),
-                   "number overflow parsing '1e999'");
-  ExpectBothRefuse("nan.json", Replace(good_, "[0.1, -0.2, 40.5]", "[NaN, -0.2, 40.5]"), "malformed JSON");
-  ExpectBothRefuse("infinity.json", Replace(good_, "[0.1, -0.2, 40.5]", "[Infinity, -0.2, 40.5]"),
-                   "malformed JSON");
-  ExpectBothRefuse("huge.json", Replace(good_, "[0.1, -0.2, 40.5]", "[0.1, -0.2, 1e300]"),
-                   "observations[0] (id \"start\"): tcp_S[2]: 1e+300 is out of range");
-  ExpectBothRefuse("tiny_sigma.json", Replace(good_, "\"sigma_edge\": 0.01", "\"sigma_edge\": 1e-300"),
-                   "sensor.sigma_edge: 1e-300 mm is below 1e-09 mm");
+  const std::string tcp = "[0.1, -0.2, 40.5]";  // observations[0].tcp_S, line 26 of the example.
+  const struct {
+    const char* name;
+    std::string from, to, fragment;
+  } cases[] = {
+      {"overflow.json", tcp, "[0.1, 1e999, 40.5]", "overflow.json:26:22: malformed JSON: number overflow parsing '1e999'"},
+      {"negative_overflow.json", "[612.0, 140.2, 701.5]", "[-1e400, 140.2, 701.5]",
+       "malformed JSON: number overflow parsing '-1e400'"},
+      {"sigma_overflow.json", "\"sigma_tcp\": 0.01", "\"sigma_tcp\": 1e999", "number overflow parsing '1e999'"},
+      {"nan.json", tcp, "[NaN, -0.2, 40.5]", "malformed JSON"},
+      {"infinity.json", tcp, "[Infinity, -0.2, 40.5]", "malformed JSON"},
+      {"huge.json", tcp, "[0.1, -0.2, 1e300]", "observations[0] (id \"start\"): tcp_S[2]: 1e+300 is out of range"},
+      {"tiny_sigma.json", "\"sigma_edge\": 0.01", "\"sigma_edge\": 1e-300",
+       "sensor.sigma_edge: 1e-300 mm is below 1e-09 mm"},
+  };
+  for (const auto& c : cases) ExpectBothRefuse(c.name, Replace(good_, c.from, c.to), c.fragment);
 }
 
 TEST_F(CliBadInputTest, TruncatedFilesAtEveryTenth) {

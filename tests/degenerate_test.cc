@@ -3,6 +3,7 @@
 // never reports NaN or a number it cannot back.
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -138,6 +139,31 @@ TEST_F(DegenerateCliTest, TwoPointsGiveNoInitialEstimate) {
     Estimate(path, std::string("--method=") + method, 3);
 }
 
+// `p` turned by angle_deg about a random axis, its sensor position and tool
+// offset moved by sensor_mm and tool_mm in random directions.
+CalibrationParameters Perturbed(CalibrationParameters p, double angle_deg, double sensor_mm, double tool_mm,
+                                std::mt19937_64* rng) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  auto direction = [&] { return Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng)).normalized(); };
+  p.base_from_sensor.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * kDegToRad, direction())) * p.base_from_sensor.rotation;
+  p.base_from_sensor.translation += sensor_mm * direction();
+  p.tcp_in_flange[0] += tool_mm * direction();
+  return p;
+}
+
+// The joint estimate from `start`, or nullopt when it was refused (which
+// must be as not converged: the data are fine, only the start is bad).
+std::optional<CalibrationResult> EstimateFrom(const Session& session, const CalibrationParameters& start) {
+  JointEstimatorOptions options;
+  options.initialization = Initialization::kGiven;
+  options.initial = start;
+  StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+  if (r.ok()) return std::move(*r);
+  EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+  return std::nullopt;
+}
+
 // A noise-free session and starts far from the truth (given, as if both
 // initializers were off): from each start the estimate is exact or refused.
 TEST(DegenerateTest, BadStartsConvergeExactlyOrAreRefused) {
@@ -148,23 +174,12 @@ TEST(DegenerateTest, BadStartsConvergeExactlyOrAreRefused) {
   g.write_sigma = false;
   Session session = MakeGeneralSession(s, g, &rng);
   session.sensor.sigma_tcp = 0.01;
-  const CalibrationParameters truth = TruthParameters(s);
-  std::normal_distribution<double> normal(0.0, 1.0);
   int converged = 0, refused = 0;
   for (const double angle_deg : {5.0, 20.0, 45.0, 90.0, 135.0, 179.0}) {
     for (const double offset_mm : {10.0, 100.0, 500.0}) {
-      CalibrationParameters start = truth;
-      const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-      start.base_from_sensor.rotation =
-          Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * kDegToRad, axis)) * start.base_from_sensor.rotation;
-      start.base_from_sensor.translation += offset_mm * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-      start.tcp_in_flange[0] += offset_mm * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-      JointEstimatorOptions options;
-      options.initialization = Initialization::kGiven;
-      options.initial = start;
-      const StatusOr<CalibrationResult> r = EstimateJoint(session, options);
-      if (!r.ok()) {
-        EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+      const std::optional<CalibrationResult> r =
+          EstimateFrom(session, Perturbed(TruthParameters(s), angle_deg, offset_mm, offset_mm, &rng));
+      if (!r) {
         ++refused;
         continue;
       }
@@ -188,22 +203,11 @@ TEST(DegenerateTest, BadStartsWithNoiseFindTheSameMinimumOrAreRefused) {
   const Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
   const StatusOr<CalibrationResult> reference = EstimateJoint(session, JointEstimatorOptions());
   ASSERT_TRUE(reference.ok()) << reference.status().message();
-  std::normal_distribution<double> normal(0.0, 1.0);
   int converged = 0;
   for (int trial = 0; trial < 12; ++trial) {
-    CalibrationParameters start = TruthParameters(s);
-    const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-    start.base_from_sensor.rotation =
-        Eigen::Quaterniond(Eigen::AngleAxisd((15.0 * trial) * kDegToRad, axis)) * start.base_from_sensor.rotation;
-    start.tcp_in_flange[0] += 20.0 * trial * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-    JointEstimatorOptions options;
-    options.initialization = Initialization::kGiven;
-    options.initial = start;
-    const StatusOr<CalibrationResult> r = EstimateJoint(session, options);
-    if (!r.ok()) {
-      EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
-      continue;
-    }
+    const std::optional<CalibrationResult> r =
+        EstimateFrom(session, Perturbed(TruthParameters(s), 15.0 * trial, 0.0, 20.0 * trial, &rng));
+    if (!r) continue;
     ++converged;
     EXPECT_THAT(r->base_from_sensor, PoseNear(reference->base_from_sensor, kSameMinimumDeg, kSameMinimumMm))
         << "trial " << trial;
