@@ -243,9 +243,8 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_tcp_xyz", false, path, ctx, &m));
   if (m) {
     const std::string p = Join(path, "sigma_tcp_xyz");
-    if (!m->is_array() || m->size() != 3)
-      return ctx.Error(p, "expected an array of 3 numbers, got " +
-                              (m->is_array() ? std::to_string(m->size()) + " entries" : std::string(m->type_name())));
+    if (!m->is_array()) return ctx.Error(p, std::string("expected an array of 3 numbers, got ") + m->type_name());
+    if (m->size() != 3) return ctx.Error(p, "expected 3 numbers, got " + std::to_string(m->size()));
     Eigen::Vector3d s;
     for (int i = 0; i < 3; ++i) BEAMCAL_RETURN_IF_ERROR(Sigma((*m)[i], Index(p, i), ctx, &s[i]));
     sensor->sigma_tcp_xyz = s;
