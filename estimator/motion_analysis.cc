@@ -43,9 +43,18 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
   };
   std::unordered_map<Cell, std::vector<int>, CellHash> grid;  // Cell -> group indices.
   std::vector<std::vector<int>> groups;
+  // Cell indices are clamped (NaN to the low end) so that the conversion is
+  // defined for any input; far-out points then share a cell, and the exact
+  // test still decides.
   auto cell_of = [&](const Eigen::Matrix<double, N, 1>& x) {
+    constexpr double kLimit = 1e15;
     Cell c;
-    for (int d = 0; d < N; ++d) c[d] = static_cast<long long>(std::floor(x(d) / cell));
+    for (int d = 0; d < N; ++d) {
+      double q = std::floor(x(d) / cell);
+      if (!(q > -kLimit)) q = -kLimit;
+      if (!(q < kLimit)) q = kLimit;
+      c[d] = static_cast<long long>(q);
+    }
     return c;
   };
   for (int item : items) {
