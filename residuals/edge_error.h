@@ -90,7 +90,9 @@ class BeamEdgeError {
     const T b = v.dot(w);
     const T c = distance * distance - edge_radius * edge_radius;
     const T discriminant = b * b - w.squaredNorm() * c;
-    const T gain = abs(b) / distance;
+    // distance 0 (the TCP on the line) only occurs far from any edge of a
+    // ball of positive radius; the floor then takes over.
+    const T gain = distance > T(0.0) ? T(abs(b) / distance) : T(0.0);
     if (gain < T(kMinScanGain) || discriminant <= T(0.0)) {
       using std::max;
       residual_ptr[0] = (distance - edge_radius) * T(inverse_sigma_) / max(gain, T(kMinScanGain));

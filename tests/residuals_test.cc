@@ -101,6 +101,17 @@ TEST(BeamEdgeErrorTest, ResidualIsTheEdgeShiftAlongTheScan) {
   EXPECT_NEAR(r, 0.6 * 1e-4 / 0.01, 1e-4);
 }
 
+TEST(BeamEdgeErrorTest, TcpOnTheBeamLineGivesAFiniteResidual) {
+  // The TCP exactly on beam 0 (distance 0): no division by zero; the
+  // residual is -R / (sigma kMinScanGain), R = 1.
+  Params x;
+  const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), SensorAxes{0.0, 0.0, 0.0, 0.0},
+                        0.0, 0.0, ScanAxis::kY, 0.01);
+  double r;
+  ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
+  EXPECT_DOUBLE_EQ(r, -1.0 / (0.01 * BeamEdgeError::kMinScanGain));
+}
+
 TEST(SensorHeightPriorErrorTest, ByHand) {
   const SensorHeightPriorError e(250.0, 0.5);
   const double p[3] = {1.0, 2.0, 251.0};
