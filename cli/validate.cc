@@ -86,7 +86,12 @@ std::string Determination(const Session& s) {
   options.sigma_tcp = s.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
   options.sigma_edge = s.sensor.sigma_edge.value_or(0.01);
   CalibrationProblem problem(s, *initial, options);
-  const Observability obs = AnalyzeObservability(problem.Information(nullptr), problem, s, *initial);
+  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  if (!information.ok()) {
+    out << "  not determined: " << information.status().message() << "\n";
+    return out.str();
+  }
+  const Observability obs = AnalyzeObservability(*information, problem, s, *initial);
   out << "  " << obs.rank << " of " << obs.num_parameters << " determined (initial estimate: " << how << ")";
   if (obs.complete()) {
     out << ": all; condition number of the scaled Jacobian " << Fixed(obs.condition_number, 1) << "\n";

@@ -1,6 +1,7 @@
 #include "estimator/calibration_problem.h"
 
 #include <array>
+#include <cmath>
 
 #include "glog/logging.h"
 #include "residuals/edge_error.h"
@@ -205,16 +206,25 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockResiduals() {
   return out;
 }
 
-Eigen::MatrixXd CalibrationProblem::Information(int* num_residuals) {
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
   ceres::Problem::EvaluateOptions options;
   options.apply_loss_function = false;
   options.parameter_blocks = estimated_blocks_;
   for (const Block& b : blocks_) options.residual_blocks.push_back(b.id);
   ceres::CRSMatrix jacobian;
-  problem_->Evaluate(options, nullptr, nullptr, nullptr, &jacobian);
+  double cost = 0.0;
+  // Ceres' Evaluate fails on a non-finite residual or Jacobian entry and then
+  // leaves the matrix empty.
+  if (!problem_->Evaluate(options, &cost, nullptr, nullptr, &jacobian) || !std::isfinite(cost))
+    return Status::NotConverged("the residuals or their derivatives are not finite at this estimate "
+                                "(the data overflow the arithmetic)");
   CHECK_EQ(jacobian.num_cols, num_tangent());
   if (num_residuals) *num_residuals = jacobian.num_rows;
-  return InformationFromJacobian(jacobian);
+  Eigen::MatrixXd information = InformationFromJacobian(jacobian);
+  if (!information.allFinite())
+    return Status::NotConverged("the information matrix is not finite at this estimate "
+                                "(the data overflow the arithmetic)");
+  return information;
 }
 
 Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian) {

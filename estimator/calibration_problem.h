@@ -100,7 +100,9 @@ class CalibrationProblem {
   // J^T J of the whitened residuals without the loss, in the tangent space of
   // estimated_blocks() (rotation tangent = half the rotation angle, as
   // ceres::EigenQuaternionManifold). Also returns the number of residuals.
-  Eigen::MatrixXd Information(int* num_residuals);
+  // Fails (NotConverged) where a residual or a derivative is not finite: a
+  // session built in code may hold numbers that overflow the arithmetic.
+  StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
 
   int num_observations_used() const { return num_observations_used_; }
 

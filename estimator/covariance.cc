@@ -76,11 +76,12 @@ StatusOr<CramerRaoBound> ComputeCramerRaoBound(const Session& session,
   ProblemOptions options = problem_options;
   options.loss = LossType::kNone;
   CalibrationProblem problem(session, truth, options);
-  const Eigen::MatrixXd information = problem.Information(nullptr);
+  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  if (!information.ok()) return information.status();
   CramerRaoBound bound;
   bound.labels = problem.labels();
-  bound.observability = AnalyzeObservability(information, problem, session, truth);
-  StatusOr<Eigen::MatrixXd> covariance = ParameterCovariance(problem, information, bound.observability);
+  bound.observability = AnalyzeObservability(*information, problem, session, truth);
+  StatusOr<Eigen::MatrixXd> covariance = ParameterCovariance(problem, *information, bound.observability);
   if (!covariance.ok()) return covariance.status();
   bound.covariance = *covariance;
   return bound;

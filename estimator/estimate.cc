@@ -65,14 +65,10 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
   problem_options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
   problem_options.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
   CalibrationProblem problem(session, *estimate, problem_options);
-  // Residuals that overflow make Ceres' Evaluate fail, which Information()
-  // does not expect.
-  double cost = 0.0;
-  if (!problem.problem().Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr) ||
-      !std::isfinite(cost))
-    return Status::NotConverged("the residuals of the linear estimate are not finite");
-  const Observability observability = AnalyzeObservability(problem.Information(nullptr), problem,
-                                                           session, *estimate, options.observability);
+  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  if (!information.ok()) return Status::NotConverged("linear: " + information.status().message());
+  const Observability observability =
+      AnalyzeObservability(*information, problem, session, *estimate, options.observability);
   if (!observability.complete() && !options.allow_partial) {
     std::string words;
     for (const auto& w : observability.unobservable) words += (words.empty() ? "" : "; ") + w;

@@ -337,20 +337,24 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   ProblemOptions final_options = problem_options;
   final_options.drop_point = drop_point;
   final_options.drop_edge = drop_edge;
-  auto analyze = [&](CalibrationProblem* problem, Eigen::MatrixXd* information, int* num_residuals) {
-    *information = problem->Information(num_residuals);
+  auto analyze = [&](CalibrationProblem* problem, Eigen::MatrixXd* information,
+                     int* num_residuals) -> Status {
+    StatusOr<Eigen::MatrixXd> evaluated = problem->Information(num_residuals);
+    if (!evaluated.ok()) return evaluated.status();
+    *information = std::move(*evaluated);
     const int dof = *num_residuals - problem->num_tangent();
     est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
     // Without a given noise level the a-posteriori factor scales the information.
     const double scale = est.sigma_known ? 1.0 : est.variance_factor;
     est.observability = AnalyzeObservability(*information / scale, *problem, session, parameters,
                                              options.observability);
+    return Status::Ok();
   };
   // The final solve's problem is the inliers' at their estimate.
   std::shared_ptr<CalibrationProblem> problem = final_solve.problem;
   Eigen::MatrixXd information;
   int num_residuals = 0;
-  analyze(problem.get(), &information, &num_residuals);
+  if (Status s = analyze(problem.get(), &information, &num_residuals); !s.ok()) return s;
   if (!est.observability.complete()) {
     if (!options.allow_partial) {
       return Status::Unobservable("the data cannot determine every unknown: " +
@@ -371,7 +375,7 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     // The prior is not a measurement: Information() and the residuals leave
     // it out, and the partial covariance comes from the information.
     problem = pinned->problem;
-    analyze(problem.get(), &information, &num_residuals);
+    if (Status s = analyze(problem.get(), &information, &num_residuals); !s.ok()) return s;
   }
   if (est.summary.termination_type != ceres::CONVERGENCE &&
       est.summary.termination_type != ceres::USER_SUCCESS) {

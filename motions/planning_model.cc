@@ -73,7 +73,9 @@ Status PlanningModel::Update(const Session& session) {
   ceres::Solve(solver, &problem.problem(), &summary);
   if (summary.termination_type == ceres::FAILURE) return Status::NotConverged("planning estimate: " + summary.message);
   estimate_ = problem.Parameters();
-  data_information_ = problem.Information(nullptr);
+  StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  if (!information.ok()) return Status::NotConverged("planning estimate: " + information.status().message());
+  data_information_ = std::move(*information);
   return Status::Ok();
 }
 

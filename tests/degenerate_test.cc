@@ -281,21 +281,39 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
 
 // Numbers that overflow the arithmetic (the reader refuses them; a session
 // built in code can hold them): every method fails cleanly, none answers.
-// Located points only: flange positions this large overflow the integer
-// cells of the motion analysis' hash grids (estimator/motion_analysis.cc).
+// A huge located TCP alone used to abort the linear method on a CHECK in
+// CalibrationProblem::Information(); a huge flange position, the motion
+// analysis' hash grids.
 TEST(DegenerateTest, EveryMethodRefusesNumbersThatOverflow) {
   std::mt19937_64 rng(24);
   const Scenario s = PaperScenario();
-  Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
-  *session.observations[3].tcp_in_sensor = Eigen::Vector3d(1e300, 0.0, 0.0);
-  *session.observations[5].tcp_in_sensor = Eigen::Vector3d(-1e300, 1e300, 1e300);
-  for (const Method method :
-       {Method::kJoint, Method::kJointEdges, Method::kClosedForm, Method::kClosedFormHyper, Method::kLinear}) {
-    EstimateOptions options;
-    options.method = method;
-    const StatusOr<CalibrationResult> r = beamcal::Estimate(session, options);
-    EXPECT_FALSE(r.ok()) << MethodName(method) << " answered";
+  const Session clean = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
+  Session huge_point = clean;
+  *huge_point.observations[5].tcp_in_sensor = Eigen::Vector3d(-1e300, 1e300, 1e300);
+  Session huge_flange = huge_point;
+  huge_flange.observations[3].base_from_flange.translation.x() = 1e300;
+  for (const Session* session : {&huge_point, &huge_flange}) {
+    for (const Method method : {Method::kJoint, Method::kJointEdges, Method::kClosedForm,
+                                Method::kClosedFormHyper, Method::kLinear}) {
+      EstimateOptions options;
+      options.method = method;
+      const StatusOr<CalibrationResult> r = beamcal::Estimate(*session, options);
+      EXPECT_FALSE(r.ok()) << MethodName(method) << " answered";
+    }
   }
+}
+
+TEST(DegenerateTest, InformationFailsRatherThanAbortsOnOverflow) {
+  std::mt19937_64 rng(25);
+  const Scenario s = PaperScenario();
+  Session session = MakeGeneralSession(s, GeneralMotionOptions(), &rng);
+  CalibrationProblem finite(session, TruthParameters(s), ProblemOptions());
+  EXPECT_TRUE(finite.Information(nullptr).ok());
+  *session.observations[2].tcp_in_sensor = Eigen::Vector3d(1e300, 0.0, 0.0);
+  CalibrationProblem overflowing(session, TruthParameters(s), ProblemOptions());
+  const StatusOr<Eigen::MatrixXd> information = overflowing.Information(nullptr);
+  ASSERT_FALSE(information.ok());
+  EXPECT_EQ(information.status().code(), StatusCode::kNotConverged);
 }
 
 }  // namespace

@@ -114,7 +114,9 @@ TEST(JointEstimatorTest, PseudoInverseMatchesCeresCovarianceAtFullRank) {
   ProblemOptions po;
   po.sigma_tcp = g.sigma;
   CalibrationProblem problem(session, TruthParameters(s), po);
-  const Eigen::MatrixXd info = problem.Information(nullptr);
+  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  ASSERT_TRUE(information.ok()) << information.status().message();
+  const Eigen::MatrixXd& info = *information;
   Observability full = AnalyzeObservability(info, problem, session, TruthParameters(s));
   ASSERT_TRUE(full.complete());
   const StatusOr<Eigen::MatrixXd> ceres_cov = ParameterCovariance(problem, info, full);
