@@ -2,8 +2,10 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 
 #include "core/geometry.h"
@@ -24,12 +26,6 @@ std::string Vec3String(const Eigen::Vector3d& v) {
 }
 
 std::string Quoted(const std::string& s) { return "'" + s + "'"; }
-
-// Angle between two directions, folded into [0, 90] deg.
-double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  const double c = std::abs(a.normalized().dot(b.normalized()));
-  return std::acos(std::min(1.0, c)) * kRadToDeg;
-}
 
 double WrapDeg360(double a) {
   a = std::fmod(a, 360.0);
@@ -140,12 +136,32 @@ StatusOr<RotationStage> EstimateSensorRotation(
 
   RotationStage stage;
   stage.translations = static_cast<int>(located.size());
-  for (size_t a = 0; a < located.size(); ++a)
-    for (size_t b = a + 1; b < located.size(); ++b)
-      stage.max_translation_angle_deg =
-          std::max(stage.max_translation_angle_deg,
-                   LineAngleDeg(located[a]->flange_move_in_base,
-                                located[b]->flange_move_in_base));
+  // Largest angle between two of the lines: smallest |cos| over all pairs of
+  // distinct directions. A logged session may repeat a plan thousands of
+  // times; directions within 1e-6 rad of each other count once (the angle
+  // changes by less than 1e-4 deg), so the pairs are few.
+  std::vector<std::array<int64_t, 3>> keys;
+  keys.reserve(located.size());
+  for (const Translation* t : located) {
+    Eigen::Vector3d d = t->flange_move_in_base.normalized();
+    const int lead = d.x() != 0.0 ? 0 : (d.y() != 0.0 ? 1 : 2);
+    if (d(lead) < 0.0) d = -d;  // A line's two directions are one key.
+    keys.push_back({std::llround(d.x() * 1e6), std::llround(d.y() * 1e6),
+                    std::llround(d.z() * 1e6)});
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  std::vector<Eigen::Vector3d> directions;
+  for (const auto& k : keys)
+    directions.push_back(
+        Eigen::Vector3d(k[0], k[1], k[2]).normalized());
+  double min_abs_cos = 1.0;
+  for (size_t a = 0; a < directions.size(); ++a)
+    for (size_t b = a + 1; b < directions.size(); ++b)
+      min_abs_cos =
+          std::min(min_abs_cos, std::abs(directions[a].dot(directions[b])));
+  if (located.size() >= 2)
+    stage.max_translation_angle_deg = std::acos(min_abs_cos) * kRadToDeg;
   if (located.size() < 2 ||
       stage.max_translation_angle_deg < options.min_translation_angle_deg) {
     return Status::Unobservable(

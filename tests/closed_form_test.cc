@@ -114,6 +114,38 @@ TEST(RotationStageTest, ExactFromTwoTranslationsForAnyRotation) {
   }
 }
 
+// A logged session may repeat a plan many times: the largest angle between
+// two translation lines stays exact. Lines along (0, -3, 4) (both ways, 400
+// times) and (0, -3, -4): |cos| = |9 - 16| / 25 = 0.28, acos(0.28) = 73.74 deg;
+// every other difference of these positions (along z) is 36.87 deg from both.
+TEST(RotationStageTest, LargestTranslationAngleOverRepeatedMoves) {
+  Session s;
+  s.tools.push_back(Tool{"t", 0.6, std::nullopt});
+  auto add = [&](const Eigen::Vector3d& position) {
+    Observation o;
+    o.id = "o" + std::to_string(s.observations.size());
+    o.tool = "t";
+    o.base_from_flange = Pose(Eigen::Quaterniond::Identity(), position);
+    o.tcp_in_sensor = position;
+    s.observations.push_back(o);
+  };
+  const Eigen::Vector3d a(500.0, 0.0, 600.0), v(0.0, -30.0, 40.0);
+  for (int k = 0; k < 200; ++k) {
+    add(a);
+    add(a + v);
+  }
+  add(a);
+  add(a + Eigen::Vector3d(0.0, -30.0, -40.0));
+  const StatusOr<RotationStage> stage =
+      EstimateSensorRotation(s, AnalyzeMotions(s), ClosedFormOptions());
+  ASSERT_TRUE(stage.ok()) << stage.status().message();
+  EXPECT_NEAR(stage->max_translation_angle_deg,
+              std::acos(0.28) * kRadToDeg, 1e-4);
+  EXPECT_LT(RotationErrorDeg(stage->base_from_sensor_rotation,
+                             Eigen::Matrix3d::Identity()),
+            1e-9);
+}
+
 TEST(RotationStageTest, ParallelTranslationsAreRefused) {
   Session s;
   s.tools.push_back(Tool{"t", 0.6, std::nullopt});
