@@ -85,6 +85,9 @@ int RunEstimate() {
   std::vector<std::string> outputs(paths->size());
   if (!FLAGS_out.empty()) {
     if (several) {
+      if (FLAGS_out == "-")
+        return Fail(Status::InvalidInput("--out=-: standard output takes one result; with several sessions "
+                                         "--out is a folder"));
       std::error_code ec;
       if (fs::exists(FLAGS_out, ec) && !fs::is_directory(FLAGS_out, ec))
         return Fail(Status::InvalidInput("--out=" + FLAGS_out +

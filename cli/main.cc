@@ -26,7 +26,7 @@ const std::vector<Command>& Commands() {
       {"estimate",
        "Estimates the sensor pose and the tool offsets of one session, a folder of sessions or a "
        "comma-separated list; writes the result file(s) to --out (a folder for several sessions, "
-       "'-' for stdout) only on success.",
+       "'-' for stdout with one session) only on success.",
        {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "threads"},
        RunEstimate},
       {"simulate",

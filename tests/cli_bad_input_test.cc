@@ -335,6 +335,9 @@ TEST_F(CliBadInputTest, OutIntoAMissingFolderOrOntoAFolder) {
   // ... and never a file, nor a place where two results of one name collide.
   ExpectUsageError("estimate --session=" + session + "," + second + " --out=" + session,
                    "with several sessions --out is a folder", dir_ + "/x");
+  // Standard output takes one result (before, "-" became a folder of that name).
+  ExpectUsageError("estimate --session=" + session + "," + second + " --out=-",
+                   "--out=-: standard output takes one result", "-");
   fs::create_directories(dir_ + "/copy");
   fs::copy_file(session, dir_ + "/copy/good.json");
   ExpectUsageError("estimate --session=" + session + "," + dir_ + "/copy --out=" + dir_ + "/collide",
