@@ -16,10 +16,16 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/json_writer.h"
+
 namespace beamcal {
 namespace {
 
-using Json = nlohmann::ordered_json;
+using json::AxesJson;
+using json::Json;
+using json::Optional;
+using json::PoseJson;
+using json::Vec;
 
 constexpr double kQuaternionNormTolerance = 1e-6;
 // Numbers beyond this (1000 km, or a million turns) are not a cell's; they
@@ -875,40 +881,6 @@ Status CheckHeader(const Json& doc, const char* format, const Context& ctx) {
   return Status::Ok();
 }
 
-// ---------------------------------------------------------------------------
-// Writing.
-
-Json Vec(const Eigen::Vector3d& v) { return Json::array({v.x(), v.y(), v.z()}); }
-
-Json PoseJson(const Pose& pose) {
-  const Eigen::Quaterniond& q = pose.rotation;
-  return Json{{"p", Vec(pose.translation)}, {"q_wxyz", Json::array({q.w(), q.x(), q.y(), q.z()})}};
-}
-
-Json AxesJson(const SensorAxes& a) {
-  return Json{{"x", a.x}, {"y", a.y}, {"z", a.z}, {"theta_deg", a.theta_deg}};
-}
-
-Json Optional(const std::optional<double>& v) { return v ? Json(*v) : Json(nullptr); }
-
-// Refuses NaN and infinity anywhere (nlohmann would silently write null).
-Status CheckFinite(const Json& v, const std::string& path) {
-  if (v.is_number_float() && !std::isfinite(v.get<double>()))
-    return Status::InvalidInput("refusing to write a non-finite number at " +
-                                (path.empty() ? std::string("the top") : path));
-  if (v.is_object()) {
-    for (const auto& [k, child] : v.items()) BEAMCAL_RETURN_IF_ERROR(CheckFinite(child, Join(path, k)));
-  } else if (v.is_array()) {
-    for (size_t i = 0; i < v.size(); ++i) BEAMCAL_RETURN_IF_ERROR(CheckFinite(v[i], Index(path, i)));
-  }
-  return Status::Ok();
-}
-
-StatusOr<std::string> Dump(const Json& doc) {
-  BEAMCAL_RETURN_IF_ERROR(CheckFinite(doc, ""));
-  return doc.dump(1) + "\n";
-}
-
 }  // namespace
 
 const char* ScanAxisName(ScanAxis axis) {
@@ -1089,7 +1061,7 @@ StatusOr<std::string> SessionToJson(const Session& session) {
     doc["truth"] = Json{{"sensor", PoseJson(session.truth->base_from_sensor)},
                         {"tools", truth_tools}};
   }
-  return Dump(doc);
+  return json::DumpFinite(doc);
 }
 
 Status WriteSessionFile(const Session& session, const std::string& path) {
@@ -1204,7 +1176,7 @@ StatusOr<std::string> ResultToJson(const CalibrationResult& r) {
                               {"sensor_p_mm", r.truth_error->sensor_p_mm},
                               {"sensor_rot_deg", r.truth_error->sensor_rot_deg}};
   }
-  return Dump(doc);
+  return json::DumpFinite(doc);
 }
 
 Status WriteResultFile(const CalibrationResult& result, const std::string& path) {

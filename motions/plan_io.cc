@@ -1,34 +1,16 @@
 #include "motions/plan_io.h"
 
+#include <algorithm>
 #include <cmath>
 
-#include <nlohmann/json.hpp>
+#include "core/json_writer.h"
 
 namespace beamcal {
-namespace {
 
-using Json = nlohmann::ordered_json;
-
-Json Vec(const Eigen::Vector3d& v) { return Json::array({v.x(), v.y(), v.z()}); }
-
-Json PoseJson(const Pose& p) {
-  const Eigen::Quaterniond& q = p.rotation;
-  return Json{{"p", Vec(p.translation)}, {"q_wxyz", Json::array({q.w(), q.x(), q.y(), q.z()})}};
-}
-
-Json AxesJson(const SensorAxes& a) {
-  return Json{{"x", a.x}, {"y", a.y}, {"z", a.z}, {"theta_deg", a.theta_deg}};
-}
-
-bool AllFinite(const Json& v) {
-  if (v.is_number_float()) return std::isfinite(v.get<double>());
-  if (v.is_structured())
-    for (const auto& child : v)
-      if (!AllFinite(child)) return false;
-  return true;
-}
-
-}  // namespace
+using json::AxesJson;
+using json::Json;
+using json::PoseJson;
+using json::Vec;
 
 StatusOr<std::string> PlanToJson(const PlanFile& plan) {
   const ProcedureResult& run = *plan.run;
@@ -85,8 +67,9 @@ StatusOr<std::string> PlanToJson(const PlanFile& plan) {
              {"sigma", sigma},
              {"covariance", {{"order", plan.labels}, {"matrix", matrix}}}}}};
   if (!run.status.ok()) doc["stopped"] = run.status.message();
-  if (!AllFinite(doc)) return Status::Failed("the plan has a non-finite number; not written");
-  return doc.dump(1) + "\n";
+  StatusOr<std::string> text = json::DumpFinite(doc);
+  if (!text.ok()) return Status::Failed("the plan is not written: " + text.status().message());
+  return text;
 }
 
 }  // namespace beamcal

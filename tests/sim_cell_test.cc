@@ -7,6 +7,7 @@
 
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
+#include "tests/sim_util.h"
 #include "tests/test_util.h"
 
 namespace beamcal {
@@ -33,15 +34,6 @@ Scenario PinScenario() {
       s.base_from_sensor, pin.tcp_in_flange, Eigen::Vector3d(1.0, 2.0, 40.0),
       Eigen::Vector3d::UnitZ());
   return s;
-}
-
-std::unique_ptr<SimulatedCell> MakeCell(const Scenario& scenario,
-                                        const SimulatedCellOptions& options,
-                                        std::mt19937_64* rng) {
-  StatusOr<std::unique_ptr<SimulatedCell>> cell =
-      SimulatedCell::Create(scenario, options, rng);
-  EXPECT_TRUE(cell.ok()) << cell.status().message();
-  return cell.ok() ? std::move(cell).value() : nullptr;
 }
 
 Pose Shifted(const SimulatedCell& cell,

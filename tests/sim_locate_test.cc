@@ -11,6 +11,7 @@
 #include "sim/locate.h"
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
+#include "tests/sim_util.h"
 #include "tests/test_util.h"
 
 namespace beamcal {
@@ -95,15 +96,6 @@ LocateRequest BlindRequest(bool two_way) {
   request.search_height_mm = 10.0;
   request.two_way = two_way;
   return request;
-}
-
-std::unique_ptr<SimulatedCell> MakeCell(const Scenario& scenario,
-                                        const SimulatedCellOptions& options,
-                                        std::mt19937_64* rng) {
-  StatusOr<std::unique_ptr<SimulatedCell>> cell =
-      SimulatedCell::Create(scenario, options, rng);
-  EXPECT_TRUE(cell.ok()) << cell.status().message();
-  return cell.ok() ? std::move(cell).value() : nullptr;
 }
 
 SensorSpec NoiseFreeSensor() {
@@ -326,15 +318,6 @@ TEST(SimLocateTest, LocatesAtTheStartOfRandomScenarios) {
 std::unique_ptr<SimulatedCell> PaperCell(
     std::mt19937_64* rng, const SimulatedCellOptions& options = {}) {
   return MakeCell(PaperScenario(0.0), options, rng);
-}
-
-// Moves the flange so that the TCP moves by delta_in_sensor.
-Status ShiftTcp(SimulatedCell* cell, const Eigen::Vector3d& delta_in_sensor) {
-  const Pose flange = cell->FlangePose();
-  return cell->MoveFlange(
-      Pose(flange.rotation,
-           flange.translation +
-               cell->scenario().base_from_sensor.rotation * delta_in_sensor));
 }
 
 TEST(SimLocateTest, LocatesFromAnExpectedTcpElsewhere) {

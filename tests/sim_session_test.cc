@@ -11,6 +11,7 @@
 #include "sim/locate.h"
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
+#include "tests/sim_util.h"
 #include "tests/test_util.h"
 
 namespace beamcal {
@@ -21,19 +22,7 @@ std::string TempPath(const std::string& name) {
 }
 
 std::unique_ptr<SimulatedCell> PaperCell(std::mt19937_64* rng) {
-  StatusOr<std::unique_ptr<SimulatedCell>> cell =
-      SimulatedCell::Create(PaperScenario(0.01), SimulatedCellOptions(), rng);
-  EXPECT_TRUE(cell.ok()) << cell.status().message();
-  return std::move(cell).value();
-}
-
-// Moves the flange so that the TCP moves by delta_in_sensor.
-Status ShiftTcp(SimulatedCell* cell, const Eigen::Vector3d& delta_in_sensor) {
-  const Pose flange = cell->FlangePose();
-  return cell->MoveFlange(
-      Pose(flange.rotation,
-           flange.translation +
-               cell->scenario().base_from_sensor.rotation * delta_in_sensor));
+  return MakeCell(PaperScenario(0.01), SimulatedCellOptions(), rng);
 }
 
 // Locates after each of `moves` TCP shifts and appends the observations.
