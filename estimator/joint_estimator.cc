@@ -295,6 +295,9 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     if (!robust_solve.ok()) return robust_solve.status();
     est.iterations += static_cast<int>(robust_solve->summary.iterations.size());
     CalibrationParameters current = robust_solve->parameters;
+    // Problems are large (a cost function per edge): at most the last inlier
+    // fit's and the one being built are alive at once.
+    robust_solve->problem.reset();
     // Outliers by the robust fit, then plain least squares on the inliers;
     // re-test every block against that fit (a block the robust fit
     // misjudged comes back) until the inlier set settles.
@@ -306,6 +309,7 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
       if (round > 0 && new_drop_point == drop_point && new_drop_edge == drop_edge) break;
       drop_point = new_drop_point;
       drop_edge = new_drop_edge;
+      final_solve.problem.reset();
       ProblemOptions inliers = problem_options;
       inliers.drop_point = drop_point;
       inliers.drop_edge = drop_edge;
