@@ -139,6 +139,27 @@ StatusOr<SolveOutcome> Solve(const Session& session, const ProblemOptions& optio
   return out;
 }
 
+// The session's located TCPs (fitted to the edges where an observation has
+// none) without the edges.
+Session LocatedPointsSession(const Session& session) {
+  Session points;
+  points.sensor = session.sensor;
+  points.tools = session.tools;
+  points.priors = session.priors;
+  const std::vector<std::optional<Eigen::Vector3d>> tcps = InitializationPoints(session);
+  for (size_t i = 0; i < tcps.size(); ++i) {
+    if (!tcps[i]) continue;
+    const Observation& source = session.observations[i];
+    Observation o;
+    o.id = source.id;
+    o.tool = source.tool;
+    o.base_from_flange = source.base_from_flange;
+    o.tcp_in_sensor = tcps[i];
+    points.observations.push_back(std::move(o));
+  }
+  return points;
+}
+
 // Robust noise scale (1.4826 x median absolute value) of the whitened
 // residual components of the blocks selected by `pick`.
 template <typename Pick>
@@ -253,6 +274,24 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   if (!initial.ok()) return initial.status();
   est.initial = *initial;
   CalibrationParameters parameters = *initial;
+  // An edge residual is a distance to a line minus the ball's radius: it
+  // folds, and from an algebraic start degrees off (the linear start of a
+  // minimal plan: up to 15 deg) the edge fit can settle in a wrong minimum,
+  // where every observation looks like an outlier. The located points'
+  // problem does not fold; a plain fit on it puts the edge fit in the right
+  // basin, at the cost of one small solve.
+  if (any_edges && options.initialization != Initialization::kGiven) {
+    ProblemOptions points_options = problem_options;
+    points_options.measurements = MeasurementKind::kPoints;
+    points_options.loss = LossType::kNone;
+    const Session points = LocatedPointsSession(session);
+    StatusOr<SolveOutcome> refined = Solve(points, points_options, options.solver, parameters);
+    if (refined.ok() && refined->summary.termination_type == ceres::CONVERGENCE) {
+      parameters = refined->parameters;
+      est.iterations += static_cast<int>(refined->summary.iterations.size());
+      est.initialization += " + located points";
+    }
+  }
 
   // Unknown noise: one plain fit, then the noise level from its residuals,
   // so that the robust loss and the outlier test have a scale.

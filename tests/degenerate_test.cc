@@ -279,6 +279,43 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
   EXPECT_GE(answered, 12);
 }
 
+// The edge residual (a distance to a line) folds: from the linear start of
+// these minimal plans (up to 14 deg off) the edge fit alone settled in a
+// wrong minimum and refused ("8 of 8 observations do not fit the model").
+// These are the bench's random-minimal trials 136, 184 and 340 (seed 1);
+// a fit on the located points first must bring them to the truth (the gate
+// as above, with the bound of the edges).
+TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
+  for (const uint64_t seed : {5451655056986302334ull, 7629063343618862882ull, 11397949576297532884ull}) {
+    SimulationOptions o;
+    o.scenario = "random";
+    o.seed = seed;
+    o.procedure.plan = PlanKind::kMinimal;
+    const StatusOr<SimulationRun> run = Simulate(o);
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    ASSERT_TRUE(run->procedure.status.ok()) << run->procedure.status.message();
+    const Session& session = run->trial.session;
+    EstimateOptions linear;
+    linear.method = Method::kLinear;
+    const StatusOr<CalibrationResult> l = beamcal::Estimate(session, linear);
+    ASSERT_TRUE(l.ok()) << l.status().message();
+    EXPECT_GT(l->truth_error->sensor_rot_deg, 5.0) << "seed " << seed << ": the start is no longer far";
+
+    EstimateOptions edges;
+    edges.method = Method::kJointEdges;
+    const StatusOr<CalibrationResult> r = beamcal::Estimate(session, edges);
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.status().message();
+    ProblemOptions po;
+    po.measurements = MeasurementKind::kEdges;
+    po.sigma_edge = *session.sensor.sigma_edge;
+    const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, TruthOf(session), po);
+    ASSERT_TRUE(bound.ok()) << bound.status().message();
+    const double ratio = r->truth_error->tool_offset_mm[0].second.squaredNorm() /
+                         bound->ToolCovariance(session.tools[0].name).trace();
+    EXPECT_LE(ratio, 26.6) << "seed " << seed;
+  }
+}
+
 // Numbers that overflow the arithmetic (the reader refuses them; a session
 // built in code can hold them): every method fails cleanly, none answers.
 // A huge located TCP alone used to abort the linear method on a CHECK in
