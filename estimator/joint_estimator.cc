@@ -334,8 +334,7 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     if (!robust_solve.ok()) return robust_solve.status();
     est.iterations += static_cast<int>(robust_solve->summary.iterations.size());
     CalibrationParameters current = robust_solve->parameters;
-    // Problems are large (a cost function per edge): at most the last inlier
-    // fit's and the one being built are alive at once.
+    // Problems are large (a cost function per edge): one is alive at a time.
     robust_solve->problem.reset();
     // Outliers by the robust fit, then plain least squares on the inliers;
     // re-test every block against that fit (a block the robust fit
@@ -343,12 +342,12 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
     for (int round = 0; round < 3; ++round) {
       std::vector<bool> new_drop_point;
       std::vector<std::vector<bool>> new_drop_edge;
+      final_solve.problem.reset();
       FindOutliers(session, problem_options, current, options.outlier_probability, &new_drop_point,
                    &new_drop_edge);
       if (round > 0 && new_drop_point == drop_point && new_drop_edge == drop_edge) break;
       drop_point = new_drop_point;
       drop_edge = new_drop_edge;
-      final_solve.problem.reset();
       ProblemOptions inliers = problem_options;
       inliers.drop_point = drop_point;
       inliers.drop_edge = drop_edge;
@@ -393,8 +392,10 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
                                              options.observability);
     return Status::Ok();
   };
-  // The final solve's problem is the inliers' at their estimate.
+  // The inliers' problem at their estimate: the final solve's, or built again
+  // where the outlier test released it.
   std::shared_ptr<CalibrationProblem> problem = final_solve.problem;
+  if (!problem) problem = std::make_shared<CalibrationProblem>(session, parameters, final_options);
   Eigen::MatrixXd information;
   int num_residuals = 0;
   if (Status s = analyze(problem.get(), &information, &num_residuals); !s.ok()) return s;
