@@ -276,7 +276,7 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   CalibrationParameters parameters = *initial;
   // An edge residual is a distance to a line minus the ball's radius: it
   // folds, and from an algebraic start degrees off (the linear start of a
-  // minimal plan: up to 15 deg) the edge fit can settle in a wrong minimum,
+  // minimal plan: 14 deg in the bench) the edge fit can settle in a wrong minimum,
   // where every observation looks like an outlier. The located points'
   // problem does not fold; a plain fit on it puts the edge fit in the right
   // basin, at the cost of one small solve.
