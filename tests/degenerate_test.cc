@@ -3,6 +3,7 @@
 // never reports NaN or a number it cannot back.
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <random>
 #include <string>
@@ -236,6 +237,25 @@ TEST(DegenerateTest, IterationLimitIsNotConverged) {
   }
 }
 
+// The minimal plan simulated on the random cell of `seed`.
+StatusOr<SimulationRun> MinimalPlanRun(uint64_t seed) {
+  SimulationOptions o;
+  o.scenario = "random";
+  o.seed = seed;
+  o.procedure.plan = PlanKind::kMinimal;
+  return Simulate(o);
+}
+
+// |dt|^2 / trace(CRLB_t) of the session's first tool, the bound for the
+// measurements of `po` at the truth.
+double ToolErrorOverBound(const Session& session, const CalibrationResult& r, const ProblemOptions& po) {
+  const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, TruthOf(session), po);
+  EXPECT_TRUE(bound.ok()) << bound.status().message();
+  if (!bound.ok()) return std::numeric_limits<double>::infinity();
+  return r.truth_error->tool_offset_mm[0].second.squaredNorm() /
+         bound->ToolCovariance(session.tools[0].name).trace();
+}
+
 // Minimal plans on random cells leave the algebraic initializers poorly
 // conditioned (with 8 located TCPs the linear estimate can be degrees off);
 // the joint estimate is still right or refused. Right: |dt|^2 within 26.6
@@ -245,15 +265,10 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
   double worst_linear_deg = 0.0;
   int answered = 0;
   for (uint64_t seed = 1; seed <= 16; ++seed) {
-    SimulationOptions o;
-    o.scenario = "random";
-    o.seed = seed;
-    o.procedure.plan = PlanKind::kMinimal;
-    const StatusOr<SimulationRun> run = Simulate(o);
+    const StatusOr<SimulationRun> run = MinimalPlanRun(seed);
     ASSERT_TRUE(run.ok()) << run.status().message();
     if (!run->procedure.status.ok()) continue;
     const Session& session = run->trial.session;
-    const CalibrationParameters truth = TruthOf(session);
     EstimateOptions linear;
     linear.method = Method::kLinear;
     const StatusOr<CalibrationResult> l = beamcal::Estimate(session, linear);
@@ -268,11 +283,7 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
     ++answered;
     ProblemOptions po;
     po.sigma_tcp = *session.sensor.TcpSigma();
-    const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, po);
-    ASSERT_TRUE(bound.ok());
-    const std::string tool = session.tools[0].name;
-    const double ratio = r->truth_error->tool_offset_mm[0].second.squaredNorm() / bound->ToolCovariance(tool).trace();
-    EXPECT_LE(ratio, 26.6) << "seed " << seed;
+    EXPECT_LE(ToolErrorOverBound(session, *r, po), 26.6) << "seed " << seed;
   }
   std::printf("minimal plans: %d answered; worst linear initial rotation error %.3f deg\n", answered,
               worst_linear_deg);
@@ -287,11 +298,7 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
 // as above, with the bound of the edges).
 TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
   for (const uint64_t seed : {5451655056986302334ull, 7629063343618862882ull, 11397949576297532884ull}) {
-    SimulationOptions o;
-    o.scenario = "random";
-    o.seed = seed;
-    o.procedure.plan = PlanKind::kMinimal;
-    const StatusOr<SimulationRun> run = Simulate(o);
+    const StatusOr<SimulationRun> run = MinimalPlanRun(seed);
     ASSERT_TRUE(run.ok()) << run.status().message();
     ASSERT_TRUE(run->procedure.status.ok()) << run->procedure.status.message();
     const Session& session = run->trial.session;
@@ -308,11 +315,7 @@ TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
     ProblemOptions po;
     po.measurements = MeasurementKind::kEdges;
     po.sigma_edge = *session.sensor.sigma_edge;
-    const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, TruthOf(session), po);
-    ASSERT_TRUE(bound.ok()) << bound.status().message();
-    const double ratio = r->truth_error->tool_offset_mm[0].second.squaredNorm() /
-                         bound->ToolCovariance(session.tools[0].name).trace();
-    EXPECT_LE(ratio, 26.6) << "seed " << seed;
+    EXPECT_LE(ToolErrorOverBound(session, *r, po), 26.6) << "seed " << seed;
   }
 }
 
