@@ -20,6 +20,13 @@ CalibrationParameters CalibrationParameters::FromSession(const Session& session)
   return p;
 }
 
+bool CalibrationParameters::AllFinite() const {
+  bool finite = base_from_sensor.translation.allFinite() && base_from_sensor.rotation.coeffs().allFinite();
+  for (const Eigen::Vector3d& t : tcp_in_flange) finite = finite && t.allFinite();
+  for (double r : radius) finite = finite && std::isfinite(r);
+  return finite;
+}
+
 bool ProblemOptions::Check() const {
   return loss_scale > 0.0 && (sigma_tcp.array() > 0.0).all() && sigma_edge > 0.0;
 }

@@ -29,6 +29,9 @@ struct CalibrationParameters {
 
   // Every tool at the session's values: reference offsets, zero otherwise.
   static CalibrationParameters FromSession(const Session& session);
+
+  // No NaN or infinity in any block (a solve from overflowing data).
+  bool AllFinite() const;
 };
 
 // Which measurement an observation contributes.

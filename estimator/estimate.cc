@@ -29,12 +29,6 @@ StatusOr<Method> ParseMethod(const std::string& name) {
 
 namespace {
 
-bool AllFinite(const CalibrationParameters& p) {
-  bool finite = p.base_from_sensor.translation.allFinite() && p.base_from_sensor.rotation.coeffs().allFinite();
-  for (const Eigen::Vector3d& t : p.tcp_in_flange) finite = finite && t.allFinite();
-  return finite;
-}
-
 // Every number a result file would hold. ResultToJson refuses non-finite
 // numbers too, but as a write failure after the summary was printed; a
 // non-finite estimate is a failed estimate.
@@ -59,7 +53,7 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
   std::string how;
   StatusOr<CalibrationParameters> estimate = InitialEstimate(session, linear, &how);
   if (!estimate.ok()) return estimate.status();
-  if (!AllFinite(*estimate)) return Status::NotConverged("the linear estimate is not finite");
+  if (!estimate->AllFinite()) return Status::NotConverged("the linear estimate is not finite");
 
   ProblemOptions problem_options;
   problem_options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));

@@ -130,11 +130,7 @@ StatusOr<SolveOutcome> Solve(const Session& session, const ProblemOptions& optio
   out.problem = std::make_shared<CalibrationProblem>(session, start, options);
   ceres::Solve(solver_options, &out.problem->problem(), &out.summary);
   out.parameters = out.problem->Parameters();
-  bool finite = out.parameters.base_from_sensor.translation.allFinite() &&
-                out.parameters.base_from_sensor.rotation.coeffs().allFinite();
-  for (const auto& t : out.parameters.tcp_in_flange) finite = finite && t.allFinite();
-  for (double r : out.parameters.radius) finite = finite && std::isfinite(r);
-  if (!finite || out.summary.termination_type == ceres::FAILURE)
+  if (!out.parameters.AllFinite() || out.summary.termination_type == ceres::FAILURE)
     return Status::NotConverged("the solver failed: " + out.summary.message);
   return out;
 }
