@@ -61,28 +61,43 @@ std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& 
   return points;
 }
 
-StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
-                                                const JointEstimatorOptions& options,
-                                                std::string* method) {
+namespace {
+
+bool AllLocated(const Session& session) {
+  return std::all_of(session.observations.begin(), session.observations.end(),
+                     [](const Observation& o) { return o.tcp_in_sensor.has_value(); });
+}
+
+// The session's located TCPs (fitted to the edges where an observation has
+// none) without the edges.
+Session LocatedPointsSession(const Session& session) {
+  Session points;
+  points.sensor = session.sensor;
+  points.tools = session.tools;
+  points.priors = session.priors;
+  const std::vector<std::optional<Eigen::Vector3d>> tcps = InitializationPoints(session);
+  for (size_t i = 0; i < tcps.size(); ++i) {
+    if (!tcps[i]) continue;
+    const Observation& source = session.observations[i];
+    Observation o;
+    o.id = source.id;
+    o.tool = source.tool;
+    o.base_from_flange = source.base_from_flange;
+    o.tcp_in_sensor = tcps[i];
+    points.observations.push_back(std::move(o));
+  }
+  return points;
+}
+
+// InitialEstimate() on `with_points`: the session's located TCPs, so that
+// both algebraic methods see points (the session itself when every
+// observation has one).
+StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session, const Session& with_points,
+                                                    const JointEstimatorOptions& options, std::string* method) {
   if (options.initialization == Initialization::kGiven) {
     *method = "given";
     return *options.initial;
   }
-  // Observations with edges only get a TCP fitted to their edges, so that
-  // both algebraic methods see points (a copy only when some lack one).
-  const bool all_located = std::all_of(session.observations.begin(), session.observations.end(),
-                                       [](const Observation& o) { return o.tcp_in_sensor.has_value(); });
-  Session fitted;
-  if (!all_located) {
-    fitted = session;
-    const auto points = InitializationPoints(session);
-    for (size_t i = 0; i < points.size(); ++i) fitted.observations[i].tcp_in_sensor = points[i];
-    fitted.observations.erase(std::remove_if(fitted.observations.begin(), fitted.observations.end(),
-                                             [](const Observation& o) { return !o.tcp_in_sensor; }),
-                              fitted.observations.end());
-  }
-  const Session& with_points = all_located ? session : fitted;
-
   Status closed_form_status;
   if (options.initialization == Initialization::kAuto ||
       options.initialization == Initialization::kClosedForm) {
@@ -112,6 +127,16 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
   return linear->parameters;
 }
 
+}  // namespace
+
+StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
+                                                const JointEstimatorOptions& options,
+                                                std::string* method) {
+  if (options.initialization == Initialization::kGiven || AllLocated(session))
+    return InitialEstimateFrom(session, session, options, method);
+  return InitialEstimateFrom(session, LocatedPointsSession(session), options, method);
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -133,27 +158,6 @@ StatusOr<SolveOutcome> Solve(const Session& session, const ProblemOptions& optio
   if (!out.parameters.AllFinite() || out.summary.termination_type == ceres::FAILURE)
     return Status::NotConverged("the solver failed: " + out.summary.message);
   return out;
-}
-
-// The session's located TCPs (fitted to the edges where an observation has
-// none) without the edges.
-Session LocatedPointsSession(const Session& session) {
-  Session points;
-  points.sensor = session.sensor;
-  points.tools = session.tools;
-  points.priors = session.priors;
-  const std::vector<std::optional<Eigen::Vector3d>> tcps = InitializationPoints(session);
-  for (size_t i = 0; i < tcps.size(); ++i) {
-    if (!tcps[i]) continue;
-    const Observation& source = session.observations[i];
-    Observation o;
-    o.id = source.id;
-    o.tool = source.tool;
-    o.base_from_flange = source.base_from_flange;
-    o.tcp_in_sensor = tcps[i];
-    points.observations.push_back(std::move(o));
-  }
-  return points;
 }
 
 // Robust noise scale (1.4826 x median absolute value) of the whitened
@@ -266,7 +270,13 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   problem_options.sigma_tcp = tcp_sigma.value_or(Eigen::Vector3d::Ones());
   problem_options.sigma_edge = session.sensor.sigma_edge.value_or(1.0);
 
-  StatusOr<CalibrationParameters> initial = InitialEstimate(session, options, &est.initialization);
+  // The located TCPs without the edges, built once: the initializer's points
+  // and, for edges, the first fit's.
+  std::optional<Session> points;
+  if (options.initialization != Initialization::kGiven && (any_edges || !AllLocated(session)))
+    points = LocatedPointsSession(session);
+  StatusOr<CalibrationParameters> initial =
+      InitialEstimateFrom(session, points ? *points : session, options, &est.initialization);
   if (!initial.ok()) return initial.status();
   est.initial = *initial;
   CalibrationParameters parameters = *initial;
@@ -276,12 +286,11 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   // where every observation looks like an outlier. The located points'
   // problem does not fold; a plain fit on it puts the edge fit in the right
   // basin, at the cost of one small solve.
-  if (any_edges && options.initialization != Initialization::kGiven) {
+  if (any_edges && points) {
     ProblemOptions points_options = problem_options;
     points_options.measurements = MeasurementKind::kPoints;
     points_options.loss = LossType::kNone;
-    const Session points = LocatedPointsSession(session);
-    StatusOr<SolveOutcome> refined = Solve(points, points_options, options.solver, parameters);
+    StatusOr<SolveOutcome> refined = Solve(*points, points_options, options.solver, parameters);
     if (refined.ok() && refined->summary.termination_type == ceres::CONVERGENCE) {
       parameters = refined->parameters;
       est.iterations += static_cast<int>(refined->summary.iterations.size());
