@@ -57,7 +57,7 @@ class BeamEdgeError {
         axes_position_(axes.Position()),
         offset_from_line_(OffsetFromLine(axes, beam_deg)),
         half_width_(half_width),
-        scan_offset_rate_(OffsetFromLine(axes, beam_deg) * -ScanAxisInSensor(scan)),
+        scan_offset_rate_(offset_from_line_ * -ScanAxisInSensor(scan)),  // Declared after it.
         has_scan_(ScanAxisInSensor(scan).squaredNorm() > 0.0),
         inverse_sigma_(1.0 / sigma_edge) {}
 
