@@ -38,12 +38,19 @@ StatusOr<SimulationOptions> SimulationOptionsFromFlags() {
   return o;
 }
 
-int RunSimulate() {
-  if (FLAGS_out.empty()) return Fail(Status::InvalidInput("simulate needs --out=FILE for the session"));
+// The options from the flags and a checked --out file, before any work.
+StatusOr<SimulationOptions> OptionsWritingTo(const std::string& command, const std::string& what) {
+  if (FLAGS_out.empty()) return Status::InvalidInput(command + " needs --out=FILE for the " + what);
   StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
-  if (!options.ok()) return Fail(options.status());
+  if (!options.ok()) return options;
   const Status out = CheckOutputFile(FLAGS_out);
-  if (!out.ok()) return Fail(out.WithPrefix("--out"));
+  if (!out.ok()) return out.WithPrefix("--out");
+  return options;
+}
+
+int RunSimulate() {
+  StatusOr<SimulationOptions> options = OptionsWritingTo("simulate", "session");
+  if (!options.ok()) return Fail(options.status());
   StatusOr<SimulationRun> run = Simulate(*options);
   if (!run.ok()) return Fail(run.status());
   const ProcedureResult& p = run->procedure;
@@ -65,11 +72,8 @@ int RunSimulate() {
 }
 
 int RunPlan() {
-  if (FLAGS_out.empty()) return Fail(Status::InvalidInput("plan needs --out=FILE for the plan"));
-  StatusOr<SimulationOptions> options = SimulationOptionsFromFlags();
+  StatusOr<SimulationOptions> options = OptionsWritingTo("plan", "plan");
   if (!options.ok()) return Fail(options.status());
-  const Status out = CheckOutputFile(FLAGS_out);
-  if (!out.ok()) return Fail(out.WithPrefix("--out"));
   if (options->sigma_edge == 0.0)
     return Fail(Status::InvalidInput("--sigma-edge: the predicted precision needs a noise level above 0"));
   // The nominal run: the poses the adaptive procedure commands when every
