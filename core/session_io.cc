@@ -470,17 +470,18 @@ class ValueBuilder {
  public:
   // Starts a new value; `path` is its place in the document ("" for an
   // observation, whose messages are scoped to it), `unit` what the budget
-  // is for (in messages).
-  void Start(std::string path, size_t budget, const char* unit) {
+  // is for (in messages), `used` how much of it earlier values took.
+  void Start(std::string path, size_t budget, const char* unit, size_t used = 0) {
     root_ = Json();
     stack_.clear();
     path_ = std::move(path);
-    bytes_ = 0;
+    bytes_ = used;
     budget_ = budget;
     unit_ = unit;
     active_ = true;
   }
   bool active() const { return active_; }
+  size_t bytes() const { return bytes_; }
   // The finished value; the builder is inactive again.
   Json Take() {
     active_ = false;
@@ -721,10 +722,14 @@ class DocumentSax {
     const char* unit = target == Target::kObservation ? "one observation"
                        : observations_                ? "the file outside the observations"
                                                       : "the file";
-    builder_.Start(target == Target::kMember ? top_key_ : "", options_.max_json_bytes, unit);
+    // One budget for all of the file outside the observations, one for each
+    // observation.
+    builder_.Start(target == Target::kMember ? top_key_ : "", options_.max_json_bytes, unit,
+                   target == Target::kMember ? header_bytes_ : 0);
   }
 
   bool Deliver() {
+    if (target_ == Target::kMember) header_bytes_ = builder_.bytes();
     Json value = builder_.Take();
     switch (target_) {
       case Target::kRoot:
@@ -778,6 +783,7 @@ class DocumentSax {
   Target target_ = Target::kSkip;
   Json root_;
   Json header_ = Json::object();
+  size_t header_bytes_ = 0;  // Of the budget, taken by the members built so far.
   bool root_is_object_ = false;
   std::unordered_set<std::string> top_keys_;
   std::string top_key_;

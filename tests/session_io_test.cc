@@ -55,6 +55,31 @@ TEST(SessionIoTest, ToolMayBeLeftOutWithOneTool) {
   EXPECT_FALSE(s->sensor.sigma_tcp.has_value());
 }
 
+// The byte budget outside the observations is for all of it together, not
+// for each top-level member (members of half the budget each used to pass).
+TEST(SessionIoTest, OneBudgetForEverythingOutsideTheObservations) {
+  auto session_with = [](int members) {
+    std::string zeros = "[0";
+    for (int i = 1; i < 40; ++i) zeros += ", 0";
+    zeros += "]";
+    std::string text = R"({"format": "beamcal-session", "version": 1,
+      "sensor": {"beams_deg": [45, 135]}, "tools": {"pin": {"radius": 1}},)";
+    for (int m = 0; m < members; ++m) text += "\"extra" + std::to_string(m) + "\": " + zeros + ",";
+    return text + R"("observations": [{"id": "a", "flange": {"p": [0, 0, 0], "q_wxyz": [1, 0, 0, 0]},
+                                       "tcp_S": [1, 2, 3]}]})";
+  };
+  ReadOptions options;
+  options.max_json_bytes = 3000;  // 40 numbers take about 1,300 bytes in memory.
+  const StatusOr<Session> one = ParseSession(session_with(1), "one.json", options);
+  EXPECT_TRUE(one.ok()) << one.status().message();
+  const StatusOr<Session> three = ParseSession(session_with(3), "three.json", options);
+  ASSERT_FALSE(three.ok());
+  EXPECT_NE(three.status().message().find("too large: more than 3000 bytes of JSON in the file outside the "
+                                          "observations"),
+            std::string::npos)
+      << three.status().message();
+}
+
 // Every file of tests/data/bad is refused with InvalidInput and a message
 // that starts with the file name and contains the listed fragment.
 TEST(SessionIoTest, MalformedCorpusGivesTheExpectedMessages) {
