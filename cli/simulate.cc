@@ -57,9 +57,8 @@ int RunSimulate() {
   if (!p.status.ok()) {
     // The procedure stopped: the session so far is valid but incomplete, so
     // nothing is written to --out.
-    std::cerr << "beamcal: the " << PlanKindName(options->procedure.plan) << " plan stopped after "
-              << p.locates << " locates: " << p.status.message() << "\n";
-    return 1;
+    return Fail(Status::Failed(std::string("the ") + PlanKindName(options->procedure.plan) + " plan stopped after " +
+                               std::to_string(p.locates) + " locates: " + p.status.message()));
   }
   const Status written = WriteSessionFile(run->trial.session, FLAGS_out);
   if (!written.ok()) return Fail(written);
@@ -93,11 +92,16 @@ int RunPlan() {
   po.sigma_edge = options->sigma_edge;
   CalibrationParameters truth = TruthOf(session);
   const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, po);
-  if (bound.ok()) {
+  // A bound that failed or leaves directions undetermined predicts nothing.
+  std::string why_not;
+  if (!bound.ok()) {
+    why_not = bound.status().message();
+  } else if (!bound->observability.complete()) {
+    why_not = "the run leaves unknowns undetermined";
+  } else {
     plan.labels = bound->labels;
     plan.covariance = bound->covariance;
-    const std::string tool = session.tools.front().name;
-    plan.tool_p95_mm = NormQuantile95(bound->ToolCovariance(tool));
+    plan.tool_p95_mm = NormQuantile95(bound->ToolCovariance(session.tools.front().name));
   }
   StatusOr<std::string> text = PlanToJson(plan);
   if (!text.ok()) return Fail(text.status());
@@ -105,8 +109,10 @@ int RunPlan() {
   if (!written.ok()) return Fail(written);
   std::cout << PlanKindName(options->procedure.plan) << " plan for the " << options->scenario << " scenario: "
             << p.robot_poses << " robot poses, " << p.locates << " locates, cycle time " << Fixed(p.cycle_time_s, 1)
-            << " s; predicted p95 tool error " << Fixed(plan.tool_p95_mm, 4) << " mm at sigma_edge "
-            << Fixed(options->sigma_edge, 4) << " mm" << (p.status.ok() ? "" : " (stopped: " + p.status.message() + ")")
+            << " s; predicted p95 tool error "
+            << (plan.tool_p95_mm ? Fixed(*plan.tool_p95_mm, 4) + " mm" : "not determined (" + why_not + ")")
+            << " at sigma_edge " << Fixed(options->sigma_edge, 4) << " mm"
+            << (p.status.ok() ? "" : " (stopped: " + p.status.message() + ")")
             << "\nwrote " << FLAGS_out << "\n";
   return p.status.ok() ? 0 : 1;
 }

@@ -63,7 +63,7 @@ StatusOr<std::string> PlanToJson(const PlanFile& plan) {
              {"max_search_height_mm", o.max_search_height_mm}}},
            {"steps", steps},
            {"predicted",
-            {{"tool_p95_mm", plan.tool_p95_mm},
+            {{"tool_p95_mm", json::Optional(plan.tool_p95_mm)},
              {"sigma", sigma},
              {"covariance", {{"order", plan.labels}, {"matrix", matrix}}}}}};
   if (!run.status.ok()) doc["stopped"] = run.status.message();

@@ -4,6 +4,7 @@
 #ifndef BEAMCAL_MOTIONS_PLAN_IO_H_
 #define BEAMCAL_MOTIONS_PLAN_IO_H_
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,7 +24,8 @@ struct PlanFile {
   // angles in {B}) in `labels` order, e.g. the Cramer-Rao bound of the run.
   std::vector<std::string> labels;
   Eigen::MatrixXd covariance;
-  double tool_p95_mm = 0.0;
+  // Absent (null in the file) when the covariance does not determine it.
+  std::optional<double> tool_p95_mm;
 };
 
 StatusOr<std::string> PlanToJson(const PlanFile& plan);

@@ -7,6 +7,7 @@
 #include "bench/simulation.h"
 #include "core/session_io.h"
 #include "estimator/estimate.h"
+#include "motions/plan_io.h"
 #include "sim/simulated_cell.h"
 #include "tests/test_util.h"
 
@@ -59,6 +60,22 @@ TEST(ProcedureTest, PaperPlanNoiseFreeRecoversTheTruthExactly) {
       EXPECT_LT(r->truth_error->sensor_rot_deg, 1e-6) << MethodName(m);
     }
   }
+}
+
+// A plan file says null where its precision is not known, never 0.
+TEST(ProcedureTest, PlanFileHasNullWhereThePrecisionIsUnknown) {
+  const StatusOr<SimulationRun> run = RunPlan("paper", PlanKind::kPaper, 1, 0.0);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  PlanFile plan;
+  plan.scenario = "paper";
+  plan.run = &run->procedure;
+  const StatusOr<std::string> unknown = PlanToJson(plan);
+  ASSERT_TRUE(unknown.ok()) << unknown.status().message();
+  EXPECT_NE(unknown->find("\"tool_p95_mm\": null"), std::string::npos);
+  plan.tool_p95_mm = 0.0125;
+  const StatusOr<std::string> known = PlanToJson(plan);
+  ASSERT_TRUE(known.ok()) << known.status().message();
+  EXPECT_NE(known->find("\"tool_p95_mm\": 0.0125"), std::string::npos);
 }
 
 TEST(ProcedureTest, MinimalPlanDeterminesEverythingWithoutAHeightPrior) {
