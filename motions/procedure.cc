@@ -67,12 +67,6 @@ class Executor {
       : cell_(cell), options_(options), model_(skeleton, options.prior) {
     result_.session = skeleton;
     result_.session.observations.clear();
-    tool_ = 0;
-    for (size_t k = 0; k < skeleton.tools.size(); ++k)
-      if (!skeleton.tools[k].offset) {
-        tool_ = static_cast<int>(k);
-        break;
-      }
     radius_ = skeleton.tools[tool_].radius + 0.5 * skeleton.sensor.beam_width;
   }
 
@@ -180,8 +174,7 @@ class Executor {
     if (eig.eigenvalues().minCoeff() > 1e-12 * std::max(1.0, eig.eigenvalues().maxCoeff())) {
       result_.predicted_covariance = info.inverse();
       const int t = model_.OffsetIndex(tool_);
-      result_.predicted_tool_p95_mm =
-          t >= 0 ? NormQuantile95(result_.predicted_covariance.block<3, 3>(t, t)) : 0.0;
+      result_.predicted_tool_p95_mm = NormQuantile95(result_.predicted_covariance.block<3, 3>(t, t));
     } else {
       result_.predicted_tool_p95_mm = INFINITY;
     }
@@ -274,7 +267,7 @@ class Executor {
   const ProcedureOptions options_;
   PlanningModel model_;
   ProcedureResult result_;
-  int tool_ = 0;
+  int tool_ = 0;  // The mounted tool, the first; RunProcedure checks its offset is unknown.
   double radius_ = 0.0;
   Pose flange_;
 };
@@ -582,6 +575,16 @@ class MinimalPlan : public Strategy {
 
 ProcedureResult RunProcedure(Cell* cell, const Session& skeleton, const ProcedureOptions& options) {
   CHECK(options.Check());
+  // The cell starts with the first tool mounted, and the plans calibrate it.
+  if (skeleton.tools.empty() || skeleton.tools.front().offset) {
+    ProcedureResult refused;
+    refused.session = skeleton;
+    refused.status = Status::InvalidInput(skeleton.tools.empty()
+                                              ? "the session has no tool to calibrate"
+                                              : "the procedure calibrates the mounted tool (the session's "
+                                                "first), and its offset is known");
+    return refused;
+  }
   Executor executor(cell, skeleton, options);
   std::unique_ptr<Strategy> strategy;
   if (options.plan == PlanKind::kPaper) {

@@ -168,5 +168,21 @@ TEST(ProcedureTest, InfeasiblePosesAreRefusedBeforeTheMove) {
   }
 }
 
+// The cell starts with the first tool mounted; a plan for a tool of known
+// offset would record observations of a tool that is not on the flange.
+TEST(ProcedureTest, AMountedToolOfKnownOffsetIsRefusedBeforeAnyMove) {
+  std::mt19937_64 rng(6);
+  StatusOr<std::unique_ptr<SimulatedCell>> sim =
+      SimulatedCell::Create(PaperScenario(0.01), SimulatedCellOptions(), &rng);
+  ASSERT_TRUE(sim.ok()) << sim.status().message();
+  Session skeleton = (*sim)->SessionSkeleton(false);
+  skeleton.tools.front().offset = Eigen::Vector3d(1.0, 2.0, 300.0);
+  const double elapsed = (*sim)->ElapsedSeconds();
+  const ProcedureResult r = RunProcedure(sim->get(), skeleton, ProcedureOptions());
+  EXPECT_EQ(r.status.code(), StatusCode::kInvalidInput) << r.status.message();
+  EXPECT_TRUE(r.session.observations.empty());
+  EXPECT_EQ((*sim)->ElapsedSeconds(), elapsed);
+}
+
 }  // namespace
 }  // namespace beamcal
