@@ -92,7 +92,7 @@ class Executor {
         model_.estimate().base_from_sensor.rotation.conjugate() * shank_in_base.normalized();
     const double tilt = std::acos(std::clamp(shank.z(), -1.0, 1.0)) * kRadToDeg;
     const double planar = k * std::max(p.sigma.x(), p.sigma.y());
-    if (ToolDirectionKnown() && tilt > options_.max_tilt_deg) {
+    if (tilt > options_.max_tilt_deg && ToolDirectionKnown()) {
       p.why = "the tool would lean " + std::to_string(tilt) + " deg from the sensor's z axis";
     } else if (p.tcp.x() - k * p.sigma.x() < travel.x.min + margin || p.tcp.x() + k * p.sigma.x() > travel.x.max - margin ||
                p.tcp.y() - k * p.sigma.y() < travel.y.min + margin || p.tcp.y() + k * p.sigma.y() > travel.y.max - margin) {
@@ -514,8 +514,9 @@ class MinimalPlan : public Strategy {
       return std::optional<PoseTarget>(target);
     }
     const double target = options_.target_margin * options_.target_mm;
-    if (e.ToolP95(Eigen::MatrixXd::Zero(e.model().num_tangent(), e.model().num_tangent())) <= target)
-      return std::optional<PoseTarget>();
+    const int n = e.model().num_tangent();
+    const double p95_now = e.ToolP95(Eigen::MatrixXd::Zero(n, n));
+    if (p95_now <= target) return std::optional<PoseTarget>();
     const CalibrationParameters& x = e.model().estimate();
     const Observation& first = e.first();
     const Eigen::Vector3d start_tcp = *first.tcp_in_sensor;
@@ -548,8 +549,8 @@ class MinimalPlan : public Strategy {
     // Locates at this pose: one while the data do not yet determine the tool;
     // then the fewest that reach the target now, or a share of the budget.
     int locates = 1;
-    const int n = e.model().num_tangent();
-    if (std::isfinite(e.ToolP95(Eigen::MatrixXd::Zero(n, n)))) {
+    const bool determined = std::isfinite(p95_now);
+    if (determined) {
       const bool last = e.poses() + 1 >= options_.max_robot_poses;
       locates = last ? options_.max_locates_per_pose : std::max(1, options_.max_locates_per_pose / 2);
       for (int k = 1; k <= options_.max_locates_per_pose; ++k)
@@ -558,7 +559,6 @@ class MinimalPlan : public Strategy {
           break;
         }
     }
-    const bool determined = std::isfinite(e.ToolP95(Eigen::MatrixXd::Zero(n, n)));
     return std::optional<PoseTarget>(PoseTarget{*best, determined ? "precision" : "discover", locates});
   }
 
