@@ -118,10 +118,8 @@ std::vector<TrialRecord> RunTrial(const BenchScenario& scenario, int trial, uint
   // The bound for each measurement kind, once.
   double bound[2] = {std::nan(""), std::nan("")};
   for (MeasurementKind kind : {MeasurementKind::kPoints, MeasurementKind::kEdges}) {
-    ProblemOptions po;
+    ProblemOptions po = ProblemOptions::WithNoiseOf(session);
     po.measurements = kind;
-    po.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
-    po.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
     StatusOr<CramerRaoBound> crlb = ComputeCramerRaoBound(session, truth, po);
     if (crlb.ok() && tool && crlb->observability.complete())
       bound[kind == MeasurementKind::kEdges] = crlb->ToolRmse(tool->name);

@@ -87,11 +87,9 @@ int RunPlan() {
   plan.options = options->procedure;
   plan.run = &p;
   const Session& session = run->trial.session;
-  ProblemOptions po;
-  po.sigma_tcp = *session.sensor.TcpSigma();
-  po.sigma_edge = options->sigma_edge;
-  CalibrationParameters truth = TruthOf(session);
-  const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, po);
+  // The session carries the plan's noise levels (sigma_edge > 0, checked above).
+  const StatusOr<CramerRaoBound> bound =
+      ComputeCramerRaoBound(session, TruthOf(session), ProblemOptions::WithNoiseOf(session));
   // A bound that failed or leaves directions undetermined predicts nothing.
   std::string why_not;
   if (!bound.ok()) {

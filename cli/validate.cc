@@ -82,10 +82,7 @@ std::string Determination(const Session& s) {
     out << "  not determined: " << initial.status().message() << "\n";
     return out.str();
   }
-  ProblemOptions options;
-  options.sigma_tcp = s.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
-  options.sigma_edge = s.sensor.sigma_edge.value_or(0.01);
-  CalibrationProblem problem(s, *initial, options);
+  CalibrationProblem problem(s, *initial, ProblemOptions::WithNoiseOf(s));
   const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
   if (!information.ok()) {
     out << "  not determined: " << information.status().message() << "\n";

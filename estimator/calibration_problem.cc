@@ -27,6 +27,13 @@ bool CalibrationParameters::AllFinite() const {
   return finite;
 }
 
+ProblemOptions ProblemOptions::WithNoiseOf(const Session& session) {
+  ProblemOptions options;
+  options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
+  options.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
+  return options;
+}
+
 bool ProblemOptions::Check() const {
   return loss_scale > 0.0 && (sigma_tcp.array() > 0.0).all() && sigma_edge > 0.0;
 }

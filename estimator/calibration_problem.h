@@ -65,6 +65,11 @@ struct ProblemOptions {
   std::optional<CalibrationParameters> tangent_prior_anchor;
 
   bool Check() const;
+
+  // The session's noise levels, 0.01 mm (the default sigma_edge) where it
+  // gives none: for analyses at a given point (observability, bounds,
+  // residuals); the joint estimate finds unknown levels from the data.
+  static ProblemOptions WithNoiseOf(const Session& session);
 };
 
 class CalibrationProblem {

@@ -55,9 +55,7 @@ StatusOr<CalibrationResult> LinearResult(const Session& session, const JointEsti
   if (!estimate.ok()) return estimate.status();
   if (!estimate->AllFinite()) return Status::NotConverged("the linear estimate is not finite");
 
-  ProblemOptions problem_options;
-  problem_options.sigma_tcp = session.sensor.TcpSigma().value_or(Eigen::Vector3d::Constant(0.01));
-  problem_options.sigma_edge = session.sensor.sigma_edge.value_or(0.01);
+  const ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
   CalibrationProblem problem(session, *estimate, problem_options);
   const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
   if (!information.ok()) return Status::NotConverged("linear: " + information.status().message());
