@@ -23,12 +23,18 @@ StatusOr<SimulationRun> Simulate(const SimulationOptions& options) {
                                                       options.procedure.two_way, options.cell.locate);
   }
   run.procedure = RunProcedure(cell->get(), skeleton, options.procedure);
-  run.trial.session = run.procedure.session;
-  run.trial.session.truth = skeleton.truth;
+  run.trial.session = run.procedure.session;  // The skeleton's truth included.
   run.trial.robot_poses = run.procedure.robot_poses;
   run.trial.locates = run.procedure.locates;
   run.trial.cycle_time_s = run.procedure.cycle_time_s;
   return run;
+}
+
+StatusOr<TrialSession> SimulateTrial(const SimulationOptions& options) {
+  StatusOr<SimulationRun> run = Simulate(options);
+  if (!run.ok()) return run.status();
+  if (!run->procedure.status.ok()) return run->procedure.status;
+  return std::move(run->trial);
 }
 
 }  // namespace beamcal

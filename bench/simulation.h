@@ -33,13 +33,16 @@ struct SimulationOptions {
 
 struct SimulationRun {
   Scenario scenario;
-  ProcedureResult procedure;  // Its session has no truth;
-  TrialSession trial;         // this one has (and the cost of the run).
+  ProcedureResult procedure;
+  TrialSession trial;  // The session with its truth, and the cost of the run.
 };
 
 // Fails only if the cell cannot be set up; a procedure that stops early is
 // reported in procedure.status, and the session it wrote so far is kept.
 StatusOr<SimulationRun> Simulate(const SimulationOptions& options);
+
+// The trial of a completed run; a procedure that stopped early is an error.
+StatusOr<TrialSession> SimulateTrial(const SimulationOptions& options);
 
 }  // namespace beamcal
 

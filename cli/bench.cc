@@ -28,10 +28,7 @@ BenchScenario Scenario(const std::string& name, const std::string& cell, PlanKin
     o.sigma_edge = sigma_edge;
     o.procedure.plan = plan;
     o.cell.spurious_probability = spurious;
-    StatusOr<SimulationRun> run = Simulate(o);
-    if (!run.ok()) return run.status();
-    if (!run->procedure.status.ok()) return run->procedure.status;
-    return run->trial;
+    return SimulateTrial(o);
   };
   return s;
 }

@@ -33,10 +33,9 @@ StatusOr<Session> EdgeSession(int n, uint64_t seed) {
   for (uint64_t run = 0; static_cast<int>(session.observations.size()) < n; ++run) {
     SimulationOptions options;
     options.seed = seed + run;
-    StatusOr<SimulationRun> sim = Simulate(options);
-    if (!sim.ok()) return sim.status();
-    if (!sim->procedure.status.ok()) return sim->procedure.status;
-    Session& one = sim->trial.session;
+    StatusOr<TrialSession> trial = SimulateTrial(options);
+    if (!trial.ok()) return trial.status();
+    Session& one = trial->session;
     if (run == 0) {
       session = one;
       session.observations.clear();

@@ -34,10 +34,7 @@ TEST(BenchAccuracyTest, PaperScenarioAgainstTheBound) {
   paper.source = [](uint64_t seed) -> StatusOr<TrialSession> {
     SimulationOptions o;
     o.seed = seed;
-    StatusOr<SimulationRun> run = Simulate(o);
-    if (!run.ok()) return run.status();
-    if (!run->procedure.status.ok()) return run->procedure.status;
-    return run->trial;
+    return SimulateTrial(o);
   };
   BenchOptions options;
   options.trials = 300;

@@ -68,9 +68,9 @@ class CliBadInputTest : public ::testing::Test {
   std::string GoodSession(const std::string& path, uint64_t seed) {
     SimulationOptions o;
     o.seed = seed;
-    const StatusOr<SimulationRun> run = Simulate(o);
-    EXPECT_TRUE(run.ok() && run->procedure.status.ok());
-    EXPECT_TRUE(WriteSessionFile(run->trial.session, path).ok());
+    const StatusOr<TrialSession> trial = SimulateTrial(o);
+    EXPECT_TRUE(trial.ok()) << trial.status().message();
+    EXPECT_TRUE(trial.ok() && WriteSessionFile(trial->session, path).ok());
     return path;
   }
 

@@ -26,9 +26,9 @@ TEST(JointEdgesTest, NoiseFreeEdgeOnlySessionsAreExact) {
       o.sigma_edge = 0.01;
       o.noise_free = true;
       o.procedure.plan = plan;
-      const StatusOr<SimulationRun> run = Simulate(o);
-      ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-      const Session edges = EdgesOnly(run->trial.session);
+      const StatusOr<TrialSession> trial = SimulateTrial(o);
+      ASSERT_TRUE(trial.ok()) << trial.status().message();
+      const Session edges = EdgesOnly(trial->session);
       // Both methods fall back to the edges when an observation has no TCP;
       // the initializers use TCPs fitted to each observation's edges.
       for (Method m : {Method::kJointEdges, Method::kJoint}) {
@@ -49,9 +49,9 @@ TEST(JointEdgesTest, BallRadiusIsRecoveredFromNoiseFreeEdges) {
   SimulationOptions o;
   o.seed = 12;
   o.noise_free = true;
-  const StatusOr<SimulationRun> run = Simulate(o);
-  ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-  Session s = EdgesOnly(run->trial.session);
+  const StatusOr<TrialSession> trial = SimulateTrial(o);
+  ASSERT_TRUE(trial.ok()) << trial.status().message();
+  Session s = EdgesOnly(trial->session);
   const double true_radius = s.tools[0].radius;
   s.tools[0].radius = true_radius + 0.05;  // A wrong nominal radius as the start.
   EstimateOptions eo;

@@ -94,13 +94,12 @@ BENCHMARK(BM_JointEstimate)
 // The joint estimate of simulated paper-scenario sessions (the benchmark's
 // "paper" scenario): located points and edges.
 void BM_JointEstimatePaper(benchmark::State& state) {
-  SimulationOptions o;
-  const StatusOr<SimulationRun> run = Simulate(o);
-  CHECK(run.ok() && run->procedure.status.ok());
+  const StatusOr<TrialSession> trial = SimulateTrial(SimulationOptions());
+  CHECK(trial.ok()) << trial.status().message();
   JointEstimatorOptions options;
   options.measurements = state.range(0) ? MeasurementKind::kEdges : MeasurementKind::kPoints;
   for (auto _ : state) {
-    StatusOr<CalibrationResult> r = EstimateJoint(run->trial.session, options);
+    StatusOr<CalibrationResult> r = EstimateJoint(trial->session, options);
     CHECK(r.ok()) << r.status().message();
     benchmark::DoNotOptimize(r);
   }

@@ -28,10 +28,9 @@ Session PointSession(int n) {
 }
 
 Session EdgeSession(int n) {
-  SimulationOptions options;
-  StatusOr<SimulationRun> run = Simulate(options);
-  CHECK(run.ok() && run->procedure.status.ok());
-  const Session& one = run->trial.session;
+  const StatusOr<TrialSession> trial = SimulateTrial(SimulationOptions());
+  CHECK(trial.ok()) << trial.status().message();
+  const Session& one = trial->session;
   Session session = one;
   session.observations.clear();
   for (int i = 0; static_cast<int>(session.observations.size()) < n; ++i) {
