@@ -79,7 +79,7 @@ void BM_JointEstimate(benchmark::State& state) {
     benchmark::DoNotOptimize(r);
   }
   state.SetComplexityN(state.range(0));
-  state.counters["us_per_observation"] =
+  state.counters["s_per_observation"] =  // Printed with its SI prefix.
       benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate |
                                                                    benchmark::Counter::kInvert);
 }
