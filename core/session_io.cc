@@ -102,18 +102,17 @@ Status Number(const Json& v, const std::string& path, const Context& ctx, double
   return Status::Ok();
 }
 
-// A 1-sigma noise level, mm.
-Status Sigma(const Json& v, const std::string& path, const Context& ctx, double* out) {
-  BEAMCAL_RETURN_IF_ERROR(Number(v, path, ctx, out));
-  if (!(*out > 0.0)) return ctx.Error(path, FormatNumber(*out) + " is not positive");
-  if (*out < kMinSigma) return ctx.Error(path, FormatNumber(*out) + " mm is below " + FormatNumber(kMinSigma) + " mm");
-  return Status::Ok();
-}
-
 Status PositiveNumber(const Json& v, const std::string& path, const Context& ctx,
                       double* out) {
   BEAMCAL_RETURN_IF_ERROR(Number(v, path, ctx, out));
   if (!(*out > 0.0)) return ctx.Error(path, FormatNumber(*out) + " is not positive");
+  return Status::Ok();
+}
+
+// A 1-sigma noise level, mm.
+Status Sigma(const Json& v, const std::string& path, const Context& ctx, double* out) {
+  BEAMCAL_RETURN_IF_ERROR(PositiveNumber(v, path, ctx, out));
+  if (*out < kMinSigma) return ctx.Error(path, FormatNumber(*out) + " mm is below " + FormatNumber(kMinSigma) + " mm");
   return Status::Ok();
 }
 
@@ -130,16 +129,18 @@ Status String(const Json& v, const std::string& path, const Context& ctx, std::s
   return Status::Ok();
 }
 
-// An array of exactly n numbers.
+using NumberReader = Status (*)(const Json&, const std::string&, const Context&, double*);
+
+// An array of exactly n numbers, each read by `read`.
 Status Numbers(const Json& v, size_t n, const std::string& path, const Context& ctx,
-               double* out) {
+               double* out, NumberReader read = Number) {
   if (!v.is_array())
     return ctx.Error(path, "expected an array of " + std::to_string(n) + " numbers, got " +
                                v.type_name());
   if (v.size() != n)
     return ctx.Error(path, "expected " + std::to_string(n) + " numbers, got " +
                                std::to_string(v.size()));
-  for (size_t i = 0; i < n; ++i) BEAMCAL_RETURN_IF_ERROR(Number(v[i], Index(path, i), ctx, &out[i]));
+  for (size_t i = 0; i < n; ++i) BEAMCAL_RETURN_IF_ERROR(read(v[i], Index(path, i), ctx, &out[i]));
   return Status::Ok();
 }
 
@@ -248,11 +249,8 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
   }
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_tcp_xyz", false, path, ctx, &m));
   if (m) {
-    const std::string p = Join(path, "sigma_tcp_xyz");
-    if (!m->is_array()) return ctx.Error(p, std::string("expected an array of 3 numbers, got ") + m->type_name());
-    if (m->size() != 3) return ctx.Error(p, "expected 3 numbers, got " + std::to_string(m->size()));
     Eigen::Vector3d s;
-    for (int i = 0; i < 3; ++i) BEAMCAL_RETURN_IF_ERROR(Sigma((*m)[i], Index(p, i), ctx, &s[i]));
+    BEAMCAL_RETURN_IF_ERROR(Numbers(*m, 3, Join(path, "sigma_tcp_xyz"), ctx, s.data(), Sigma));
     sensor->sigma_tcp_xyz = s;
   }
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sigma_edge", false, path, ctx, &m));
