@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <iterator>
 #include <functional>
 #include <map>
 #include <optional>
@@ -417,11 +418,13 @@ Status ReadTruth(const Json& v, const ToolNames& tools, const Context& ctx, Sess
   return Status::Ok();
 }
 
-// Turns nlohmann's byte offset into "line:column" for parse errors.
-std::string LineColumn(const std::string& text, size_t byte) {
+// Turns nlohmann's byte offset into "line:column" for parse errors, over
+// the characters [begin, end) of a text or a file.
+template <typename It>
+std::string LineColumn(It begin, It end, size_t byte) {
   size_t line = 1, column = 1;
-  for (size_t i = 0; i < byte && i < text.size(); ++i) {
-    if (text[i] == '\n') {
+  for (size_t i = 0; i < byte && begin != end; ++i, ++begin) {
+    if (*begin == '\n') {
       ++line;
       column = 1;
     } else {
@@ -835,19 +838,9 @@ class JsonSource {
 
   // "line:column" of a byte offset.
   std::string LineColumn(size_t byte) const {
-    if (text_) return beamcal::LineColumn(*text_, byte);
+    if (text_) return beamcal::LineColumn(text_->begin(), text_->end(), byte);
     std::ifstream in(path_, std::ios::binary);
-    size_t line = 1, column = 1;
-    char c;
-    for (size_t i = 0; i < byte && in.get(c); ++i) {
-      if (c == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
-    }
-    return std::to_string(line) + ":" + std::to_string(column);
+    return beamcal::LineColumn(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), byte);
   }
 
   // The byte at an offset, -1 past the end.
