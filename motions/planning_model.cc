@@ -12,7 +12,7 @@
 namespace beamcal {
 
 PlanningModel::PlanningModel(const Session& skeleton, const PlanningPrior& prior)
-    : skeleton_(skeleton), prior_(prior) {
+    : skeleton_(skeleton) {
   CHECK(prior.Check());
   skeleton_.observations.clear();
   skeleton_.truth.reset();

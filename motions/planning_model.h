@@ -79,7 +79,6 @@ class PlanningModel {
   Eigen::MatrixXd TcpJacobian(const Pose& flange, int tool) const;
 
   Session skeleton_;
-  PlanningPrior prior_;
   Eigen::Vector3d sigma_tcp_;
   std::vector<int> unknown_tools_;  // Session tool indices with unknown offsets.
   CalibrationParameters estimate_;
