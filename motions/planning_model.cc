@@ -32,6 +32,12 @@ PlanningModel::PlanningModel(const Session& skeleton, const PlanningPrior& prior
   prior_directions_ = inverse_sigma.asDiagonal();
   prior_information_ = prior_directions_ * prior_directions_.transpose();
   data_information_ = Eigen::MatrixXd::Zero(n, n);
+  UpdatePosteriorCovariance();
+}
+
+void PlanningModel::UpdatePosteriorCovariance() {
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(PosteriorInformation());
+  posterior_covariance_ = ldlt.solve(Eigen::MatrixXd::Identity(num_tangent(), num_tangent()));
 }
 
 int PlanningModel::OffsetIndex(int tool) const {
@@ -76,6 +82,7 @@ Status PlanningModel::Update(const Session& session) {
   StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
   if (!information.ok()) return Status::NotConverged("planning estimate: " + information.status().message());
   data_information_ = std::move(*information);
+  UpdatePosteriorCovariance();
   return Status::Ok();
 }
 
@@ -118,11 +125,9 @@ Eigen::Vector3d PlanningModel::PredictTcp(const Pose& flange, int tool) const {
   return estimate_.base_from_sensor.Inverse() * (flange * estimate_.tcp_in_flange[tool]);
 }
 
-Eigen::Matrix3d PlanningModel::TcpCovariance(const Pose& flange, int tool,
-                                              const Eigen::MatrixXd& information) const {
+Eigen::Matrix3d PlanningModel::TcpCovariance(const Pose& flange, int tool) const {
   const Eigen::MatrixXd j = TcpJacobian(flange, tool);
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(information);
-  return j * ldlt.solve(j.transpose());
+  return j * posterior_covariance_ * j.transpose();
 }
 
 Eigen::MatrixXd PlanningModel::InformationOf(const Pose& flange, int tool, int locates) const {

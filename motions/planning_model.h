@@ -49,18 +49,18 @@ class PlanningModel {
   // CalibrationProblem (rotation tangent = half angle; every tool's offset).
   const Eigen::MatrixXd& data_information() const { return data_information_; }
   Eigen::MatrixXd PosteriorInformation() const { return data_information_ + prior_information_; }
+  // Its inverse, kept from the last update: the planner asks for it for
+  // every candidate pose.
+  const Eigen::MatrixXd& PosteriorCovariance() const { return posterior_covariance_; }
   int num_tangent() const { return 6 + 3 * static_cast<int>(unknown_tools_.size()); }
   // Index of the first tangent coordinate of session tool `tool`'s offset,
   // -1 for a reference tool.
   int OffsetIndex(int tool) const;
 
-  // The TCP of tool `tool` in {S} at `flange` (estimate) and its covariance
-  // under `information` (default: the posterior).
+  // The TCP of tool `tool` in {S} at `flange` (estimate) and its posterior
+  // covariance.
   Eigen::Vector3d PredictTcp(const Pose& flange, int tool) const;
-  Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool, const Eigen::MatrixXd& information) const;
-  Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool) const {
-    return TcpCovariance(flange, tool, PosteriorInformation());
-  }
+  Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool) const;
   // J^T J that `locates` located TCPs of tool `tool` at `flange` would add.
   Eigen::MatrixXd InformationOf(const Pose& flange, int tool, int locates = 1) const;
 
@@ -77,6 +77,7 @@ class PlanningModel {
   void InitializeYaw(const Session& session);
   // d tcp_S / d tangent at `flange` (3 x num_tangent), unwhitened.
   Eigen::MatrixXd TcpJacobian(const Pose& flange, int tool) const;
+  void UpdatePosteriorCovariance();
 
   Session skeleton_;
   Eigen::Vector3d sigma_tcp_;
@@ -86,6 +87,7 @@ class PlanningModel {
   Eigen::MatrixXd prior_directions_;  // N of the tangent prior (diagonal, 1 / sigma).
   Eigen::MatrixXd prior_information_;
   Eigen::MatrixXd data_information_;
+  Eigen::MatrixXd posterior_covariance_;
   bool started_ = false;
   bool yaw_known_ = false;
 };

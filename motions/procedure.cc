@@ -195,7 +195,7 @@ class Executor {
   bool ToolDirectionKnown() const {
     const int t = model_.OffsetIndex(tool_);
     if (t < 0) return true;
-    const Eigen::Matrix3d cov = model_.PosteriorInformation().inverse().block<3, 3>(t, t);
+    const Eigen::Matrix3d cov = model_.PosteriorCovariance().block<3, 3>(t, t);
     const double sigma = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues().maxCoeff());
     return options_.sigma_factor * sigma < 10.0 * kDegToRad * model_.estimate().tcp_in_flange[tool_].norm();
   }
@@ -205,8 +205,7 @@ class Executor {
   // against its predicted sigma (before the first translation the yaw is
   // unknown and they are not).
   bool Linear() const {
-    const Eigen::MatrixXd info = model_.PosteriorInformation();
-    const Eigen::Matrix3d rotation = 4.0 * info.inverse().topLeftCorner<3, 3>();  // Full angles.
+    const Eigen::Matrix3d rotation = 4.0 * model_.PosteriorCovariance().topLeftCorner<3, 3>();  // Full angles.
     return std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(rotation).eigenvalues().maxCoeff()) <
            3.0 * kDegToRad;
   }
