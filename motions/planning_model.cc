@@ -53,10 +53,7 @@ Status PlanningModel::Update(const Session& session) {
   if (s.observations.empty()) return Status::Ok();
   if (!started_) {
     // The first TCP fixes the sensor position given the prior's guesses.
-    const Observation& o = s.observations.front();
-    const int k = static_cast<int>(s.FindTool(o.tool) - s.tools.data());
-    estimate_.base_from_sensor.translation =
-        o.base_from_flange * estimate_.tcp_in_flange[k] - estimate_.base_from_sensor.rotation * *o.tcp_in_sensor;
+    estimate_.base_from_sensor.translation = SensorPositionFrom(s, s.observations.front());
     prior_mean_.base_from_sensor.translation = estimate_.base_from_sensor.translation;
     started_ = true;
   }
@@ -86,6 +83,11 @@ Status PlanningModel::Update(const Session& session) {
   return Status::Ok();
 }
 
+Eigen::Vector3d PlanningModel::SensorPositionFrom(const Session& s, const Observation& o) const {
+  const int k = static_cast<int>(s.FindTool(o.tool) - s.tools.data());
+  return o.base_from_flange * estimate_.tcp_in_flange[k] - estimate_.base_from_sensor.rotation * *o.tcp_in_sensor;
+}
+
 void PlanningModel::InitializeYaw(const Session& s) {
   const Observation& first = s.observations.front();
   for (size_t i = 1; i < s.observations.size(); ++i) {
@@ -97,11 +99,8 @@ void PlanningModel::InitializeYaw(const Session& s) {
     if (v.head<2>().norm() < 0.5 || d.head<2>().norm() < 0.5) continue;
     // Level sensor: R = Rz(yaw), R^T v = d in the xy-plane.
     const double yaw = std::atan2(v.y(), v.x()) - std::atan2(d.y(), d.x());
-    const Eigen::Quaterniond rotation(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
-    const int k = static_cast<int>(s.FindTool(first.tool) - s.tools.data());
-    estimate_.base_from_sensor.rotation = rotation;
-    estimate_.base_from_sensor.translation =
-        first.base_from_flange * estimate_.tcp_in_flange[k] - rotation * *first.tcp_in_sensor;
+    estimate_.base_from_sensor.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+    estimate_.base_from_sensor.translation = SensorPositionFrom(s, first);
     prior_mean_.base_from_sensor = estimate_.base_from_sensor;
     yaw_known_ = true;
     return;

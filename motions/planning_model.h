@@ -75,6 +75,9 @@ class PlanningModel {
   // the solver starts in the right basin (a single translation leaves the
   // rotation about it to the prior).
   void InitializeYaw(const Session& session);
+  // The sensor position that puts the located TCP of `o` where the estimate
+  // of its tool and the sensor rotation place it.
+  Eigen::Vector3d SensorPositionFrom(const Session& session, const Observation& o) const;
   // d tcp_S / d tangent at `flange` (3 x num_tangent), unwhitened.
   Eigen::MatrixXd TcpJacobian(const Pose& flange, int tool) const;
   void UpdatePosteriorCovariance();
