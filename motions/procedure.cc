@@ -398,8 +398,7 @@ class PaperPlan : public Strategy {
         if (circle_next_ == 0) circle_center_ = now;
         while (++circle_next_ < options_.circle_points) {
           const double a = 360.0 * circle_next_ / options_.circle_points;
-          const Pose pose(Eigen::Quaterniond(RotZ(a * kDegToRad)) * circle_center_.rotation,
-                          circle_center_.translation);
+          const Pose pose = AboutVertical(circle_center_, a);
           if (e.Predict(pose).feasible) return std::optional<PoseTarget>(PoseTarget{pose, "circle", 1});
         }
         phase_ = Phase::kDone;
@@ -416,9 +415,11 @@ class PaperPlan : public Strategy {
   static constexpr double kMinReorientationDeg = 10.0;
   static constexpr double kTiltInsteadDeg = 15.0;
 
-  Pose ArcPose(double angle_deg) const {
-    return Pose(Eigen::Quaterniond(RotZ(angle_deg * kDegToRad)) * arc_center_.rotation, arc_center_.translation);
+  // `center` turned about the vertical through its origin (arcs and the circle).
+  static Pose AboutVertical(const Pose& center, double angle_deg) {
+    return Pose(Eigen::Quaterniond(RotZ(angle_deg * kDegToRad)) * center.rotation, center.translation);
   }
+  Pose ArcPose(double angle_deg) const { return AboutVertical(arc_center_, angle_deg); }
   double AngleOf(const Pose& p) const {
     return LogSO3((p.rotation * arc_center_.rotation.conjugate()).toRotationMatrix()).z() * kRadToDeg;
   }
