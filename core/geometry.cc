@@ -126,4 +126,10 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
   return s;
 }
 
+Pose FlangeForTcp(const Pose& base_from_sensor, const Eigen::Quaterniond& flange_rotation,
+                  const Eigen::Vector3d& tcp_in_flange, const Eigen::Vector3d& tcp_in_sensor) {
+  const Eigen::Vector3d tcp_in_base = base_from_sensor * tcp_in_sensor;
+  return Pose(flange_rotation, tcp_in_base - flange_rotation * tcp_in_flange);
+}
+
 }  // namespace beamcal

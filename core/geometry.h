@@ -71,6 +71,11 @@ struct SensorAxes {
 // sensor_from_beam = H_R^S(q).
 Pose SensorFromBeam(const SensorAxes& axes);
 
+// The flange pose with rotation flange_rotation that puts the TCP of a tool
+// with offset tcp_in_flange at tcp_in_sensor.
+Pose FlangeForTcp(const Pose& base_from_sensor, const Eigen::Quaterniond& flange_rotation,
+                  const Eigen::Vector3d& tcp_in_flange, const Eigen::Vector3d& tcp_in_sensor);
+
 // Angle of rotation a^T * b in degrees, in [0, 180].
 double RotationErrorDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b);
 double RotationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b);

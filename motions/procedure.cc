@@ -535,8 +535,7 @@ class MinimalPlan : public Strategy {
       for (double angle : kAngles)
         for (const Eigen::Vector3d& move : kMoves) {
           const Eigen::Quaterniond rotation(AxisAngle(axis, angle) * first.base_from_flange.RotationMatrix());
-          const Eigen::Vector3d tcp_in_base = x.base_from_sensor * (start_tcp + move);
-          const Pose pose(rotation, tcp_in_base - rotation * x.tcp_in_flange[e.tool()]);
+          const Pose pose = FlangeForTcp(x.base_from_sensor, rotation, x.tcp_in_flange[e.tool()], start_tcp + move);
           if (!e.Predict(pose).feasible) continue;
           const double score = LogDet(posterior + e.model().InformationOf(pose, e.tool())) - base_logdet;
           if (score > best_score) {

@@ -4,12 +4,6 @@
 
 namespace beamcal {
 
-Pose FlangeForTcp(const Pose& base_from_sensor, const Eigen::Quaterniond& flange_rotation,
-                  const Eigen::Vector3d& tcp_in_flange, const Eigen::Vector3d& tcp_in_sensor) {
-  const Eigen::Vector3d tcp_in_base = base_from_sensor * tcp_in_sensor;
-  return Pose(flange_rotation, tcp_in_base - flange_rotation * tcp_in_flange);
-}
-
 namespace {
 
 SensorSpec DefaultSensor(double sigma_edge) {

@@ -49,11 +49,6 @@ Scenario PaperScenario(double sigma_edge = 0.01);
 // 20 mm (planar) from the beam crossing.
 Scenario RandomScenario(std::mt19937_64* rng, double sigma_edge = 0.01);
 
-// The flange pose with rotation flange_rotation that puts the TCP of a tool
-// with offset tcp_in_flange at tcp_in_sensor.
-Pose FlangeForTcp(const Pose& base_from_sensor, const Eigen::Quaterniond& flange_rotation,
-                  const Eigen::Vector3d& tcp_in_flange, const Eigen::Vector3d& tcp_in_sensor);
-
 // The flange pose that puts the TCP of a tool with offset tcp_in_flange at
 // tcp_in_sensor, with the tool's shank (from the TCP to the flange origin)
 // along shank_in_sensor, turned by spin_rad about the shank.
