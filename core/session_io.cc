@@ -9,7 +9,6 @@
 #include <iomanip>
 #include <iterator>
 #include <functional>
-#include <map>
 #include <optional>
 #include <sstream>
 #include <unordered_map>

@@ -716,5 +716,4 @@ Eigen::Vector3d PredictedTcpSigma(const SensorSpec& sensor, double sigma_edge,
                                       1.0 / std::sqrt(beams * passes));
 }
 
-
 }  // namespace beamcal

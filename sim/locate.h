@@ -108,7 +108,6 @@ Eigen::Vector3d PredictedTcpSigma(
     const SensorSpec& sensor, double sigma_edge, bool two_way,
     const LocateOptions& options = LocateOptions());
 
-
 }  // namespace beamcal
 
 #endif  // BEAMCAL_SIM_LOCATE_H_
