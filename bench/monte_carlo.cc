@@ -36,13 +36,17 @@ double WrapDeg(double a) { return a - 360.0 * std::round(a / 360.0); }
 
 // Error vector of the result against the truth in the order of its
 // covariance labels: rotation (rad, in {B}), position, tool offsets, radii.
+// An estimated edge lag (the last label) has no truth in the session: the
+// vector stops before it, and the NEES is that of the marginal covariance.
 bool ErrorVector(const CalibrationResult& r, const Session& session, Eigen::VectorXd* e) {
   const Truth& truth = *session.truth;
-  e->resize(r.covariance_labels.size());
+  size_t size = r.covariance_labels.size();
+  if (size > 0 && r.covariance_labels.back() == "edge_lag") --size;
+  e->resize(size);
   const Eigen::Vector3d rot = LogSO3(r.base_from_sensor.RotationMatrix() *
                                      truth.base_from_sensor.RotationMatrix().transpose());
   const Eigen::Vector3d dp = r.base_from_sensor.translation - truth.base_from_sensor.translation;
-  for (size_t i = 0; i < r.covariance_labels.size(); ++i) {
+  for (size_t i = 0; i < size; ++i) {
     const std::string& label = r.covariance_labels[i];
     if (i < 3) {
       (*e)(i) = rot(i);
@@ -172,7 +176,7 @@ std::vector<TrialRecord> RunTrial(const BenchScenario& scenario, int trial, uint
     const bool full =
         std::all_of(result->determined.begin(), result->determined.end(), [](bool d) { return d; });
     if (result->covariance.rows() > 0 && full && ErrorVector(*result, session, &e)) {
-      const Eigen::LDLT<Eigen::MatrixXd> ldlt(result->covariance);
+      const Eigen::LDLT<Eigen::MatrixXd> ldlt(result->covariance.topLeftCorner(e.size(), e.size()));
       if (ldlt.info() == Eigen::Success) {
         r.nees = e.dot(ldlt.solve(e));
         r.nees_dof = static_cast<int>(e.size());

@@ -28,10 +28,9 @@ int RunDemo() {
   if (!parsed.ok()) return Fail(parsed.status());
   SimulationOptions options = *parsed;
   std::cout << "beamcal demo: the paper's scenario (Lu et al. 2024, Tables II and III): sensor "
-               "z-x-z angles "
-               "(0.05, 0.08, 30) deg, t^B = (188.426, 233.443, -288.541) mm;\nsimulated actuated "
-               "cross-beam "
-               "sensor, sigma_edge "
+               "z-x-z angles (0.05, 0.08, 30) deg,\nt^B = R_F^B t = (188.426, 233.443, -288.541) "
+               "mm in {B} (the tool offset t itself is in {F}, so its signs differ);\nsimulated "
+               "actuated cross-beam sensor, sigma_edge "
             << Fixed(options.sigma_edge, 4) << " mm, seed " << options.seed << ".\n\n";
   StatusOr<SimulationRun> run = Simulate(options);
   if (!run.ok()) return Fail(run.status());
@@ -52,11 +51,11 @@ int RunDemo() {
     eo.method = m;
     results.push_back(Estimate(session, eo));
   }
-  std::cout << Cell("", 22) << Cell("truth");
+  std::cout << Cell("", 24) << Cell("truth");
   for (Method m : methods) std::cout << Cell(MethodName(m), 19);
   std::cout << "\n";
   auto row = [&](const std::string& name, double truth_value, auto value, int digits) {
-    std::cout << Cell(name, 22)
+    std::cout << Cell(name, 24)
               << Cell(std::isfinite(truth_value) ? Fixed(truth_value, digits) : "");
     for (const auto& r : results)
       std::cout << Cell(r.ok() ? Fixed(value(*r), digits) : "failed", 19);
@@ -65,18 +64,23 @@ int RunDemo() {
   const Eigen::Vector3d t = *truth.Tool(tool);
   const Eigen::Vector3d zxz = ZxzDegFromRotation(truth.base_from_sensor.RotationMatrix());
   const char* axes[] = {"x", "y", "z"};
+  // The sensor rotation first as its error (one angle); the z-x-z angles
+  // trade alpha against gamma at small beta, so they follow for reference.
+  row(
+      "sensor rotation err deg", NAN,
+      [&](const CalibrationResult& r) { return r.truth_error->sensor_rot_deg; }, 5);
   for (int i = 0; i < 3; ++i)
     row(
-        "tool " + tool + " t_" + axes[i] + " mm", t(i),
+        "tool t_" + std::string(axes[i]) + " in {F} mm", t(i),
         [&](const CalibrationResult& r) { return r.tools[0].offset(i); }, 4);
   for (int i = 0; i < 3; ++i)
     row(
-        std::string("sensor p_") + axes[i] + " mm", truth.base_from_sensor.translation(i),
+        std::string("sensor p_") + axes[i] + " in {B} mm", truth.base_from_sensor.translation(i),
         [&](const CalibrationResult& r) { return r.base_from_sensor.translation(i); }, 4);
   const char* angles[] = {"alpha", "beta", "gamma"};
   for (int i = 0; i < 3; ++i)
     row(
-        std::string("sensor ") + angles[i] + " deg", zxz(i),
+        std::string("sensor zxz ") + angles[i] + " deg", zxz(i),
         [&](const CalibrationResult& r) {
           return ZxzDegFromRotation(r.base_from_sensor.RotationMatrix())(i);
         },
@@ -86,9 +90,6 @@ int RunDemo() {
       "  |dt| mm", NAN,
       [&](const CalibrationResult& r) { return r.truth_error->tool_offset_mm[0].second.norm(); },
       4);
-  row(
-      "  sensor rotation deg", NAN,
-      [&](const CalibrationResult& r) { return r.truth_error->sensor_rot_deg; }, 5);
   row(
       "  sensor position mm", NAN,
       [&](const CalibrationResult& r) { return r.truth_error->sensor_p_mm; }, 4);

@@ -109,8 +109,8 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
 }
 
 // Which unknowns the motions determine: the observability analysis of the
-// joint estimate at the initial estimate, with the session's noise (0.01 mm
-// where it gives none).
+// joint estimate at the initial estimate (from the data's geometry, as
+// estimate judges it).
 std::string Determination(const Session& s) {
   std::ostringstream out;
   out << "unknowns (sensor rotation and position, each unknown tool offset):\n";
@@ -121,12 +121,12 @@ std::string Determination(const Session& s) {
     return out.str();
   }
   CalibrationProblem problem(s, *initial, ProblemOptions::WithNoiseOf(s));
-  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
-  if (!information.ok()) {
-    out << "  not determined: " << information.status().message() << "\n";
+  const StatusOr<Observability> analyzed = AnalyzeObservability(problem, s);
+  if (!analyzed.ok()) {
+    out << "  not determined: " << analyzed.status().message() << "\n";
     return out.str();
   }
-  const Observability obs = AnalyzeObservability(*information, problem, s, *initial);
+  const Observability& obs = *analyzed;
   out << "  " << obs.rank << " of " << obs.num_parameters
       << " determined (initial estimate: " << how << ")";
   if (obs.complete()) {

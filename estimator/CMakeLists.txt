@@ -7,6 +7,7 @@ beamcal_add_library(estimator
     conventions.cc
     covariance.cc
     edge_points.cc
+    fit_report.cc
     estimate.cc
     joint_estimator.cc
     joint_estimator_stages.cc

@@ -27,7 +27,7 @@ bool CalibrationParameters::AllFinite() const {
       base_from_sensor.translation.allFinite() && base_from_sensor.rotation.coeffs().allFinite();
   for (const Eigen::Vector3d& t : tcp_in_flange) finite = finite && t.allFinite();
   for (double r : radius) finite = finite && std::isfinite(r);
-  return finite;
+  return finite && std::isfinite(edge_lag);
 }
 
 Eigen::VectorXd ParameterLayout::TangentToPhysical() const {
@@ -95,7 +95,7 @@ int ToolIndex(const Session& session, const std::string& name) {
 
 CalibrationProblem::CalibrationProblem(const Session& session, const CalibrationParameters& initial,
                                        const ProblemOptions& options)
-    : estimate_radius_(options.estimate_radius) {
+    : estimate_radius_(options.estimate_radius), estimate_edge_lag_(options.estimate_edge_lag) {
   BEAMCAL_CHECK_OPTIONS(options);
   // `initial` is made from this session (CalibrationParameters::FromSession).
   CHECK_EQ(initial.tcp_in_flange.size(), session.tools.size());
@@ -109,6 +109,7 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
   Eigen::Map<Eigen::Vector3d>{position_} = initial.base_from_sensor.translation;
   offsets_.resize(session.tools.size());
   radii_ = initial.radius;
+  edge_lag_ = initial.edge_lag;
   for (size_t k = 0; k < session.tools.size(); ++k)
     Eigen::Map<Eigen::Vector3d>{offsets_[k].data()} =
         session.tools[k].offset ? *session.tools[k].offset : initial.tcp_in_flange[k];
@@ -117,6 +118,9 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
 
   const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
   const double half_width = 0.5 * session.sensor.beam_width;
+  // The edges carry the lag where it is estimated or given; elsewhere the
+  // plain edge residual (no parameter that only ever stays constant).
+  const bool with_lag = options.estimate_edge_lag || initial.edge_lag != 0.0;
   auto add = [this](Block b, ceres::CostFunction* cost, std::initializer_list<double*> parameters) {
     costs_.emplace_back(cost);
     b.cost = cost;
@@ -144,10 +148,18 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
       b.size = 1;
       b.sigma_mm = options.sigma_edge;
       b.active = options.drop_edge.empty() || !options.drop_edge[i][e];
-      add(b,
-          BeamEdgeError::Create(rf, pf, edge.axes, session.sensor.beams_deg[edge.beam], half_width,
-                                edge.scan, options.sigma_edge),
-          {rotation_, position_, offsets_[k].data(), &radii_[k]});
+      const double beam_deg = session.sensor.beams_deg[edge.beam];
+      if (with_lag) {
+        add(b,
+            BeamEdgeLagError::Create(rf, pf, edge.axes, beam_deg, half_width, edge.scan,
+                                     edge.blocked, options.sigma_edge),
+            {rotation_, position_, offsets_[k].data(), &radii_[k], &edge_lag_});
+      } else {
+        add(b,
+            BeamEdgeError::Create(rf, pf, edge.axes, beam_deg, half_width, edge.scan,
+                                  options.sigma_edge),
+            {rotation_, position_, offsets_[k].data(), &radii_[k]});
+      }
     }
   }
   if (session.priors.sensor_height) {
@@ -231,6 +243,17 @@ void CalibrationProblem::Build() {
       problem_->SetParameterBlockConstant(&radii_[k]);
     }
   }
+  estimates_edge_lag_ = false;
+  if (problem_->HasParameterBlock(&edge_lag_)) {
+    if (estimate_edge_lag_) {
+      estimated_blocks_.push_back(&edge_lag_);
+      tangent_sizes_.push_back(1);
+      labels_.push_back("edge_lag");
+      estimates_edge_lag_ = true;
+    } else {
+      problem_->SetParameterBlockConstant(&edge_lag_);
+    }
+  }
 }
 
 void CalibrationProblem::SetLoss(LossType type, double scale) {
@@ -264,6 +287,7 @@ void CalibrationProblem::AddTangentPrior(const Eigen::MatrixXd& directions,
     values.push_back({t.x(), t.y(), t.z()});
   }
   for (int k : radius_tools_) values.push_back({anchor.radius[k]});
+  if (estimates_edge_lag_) values.push_back({anchor.edge_lag});
   tangent_prior_.reset(TangentPriorError::Create(directions, values, 1.0));
   problem_->AddResidualBlock(tangent_prior_.get(), nullptr, estimated_blocks_);
 }
@@ -276,6 +300,7 @@ CalibrationParameters CalibrationProblem::Parameters() const {
   for (const auto& t : offsets_)
     p.tcp_in_flange.push_back(Eigen::Map<const Eigen::Vector3d>(t.data()));
   p.radius = radii_;
+  p.edge_lag = edge_lag_;
   return p;
 }
 
@@ -290,7 +315,7 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockResiduals() const {
   return out;
 }
 
-StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian() {
   ceres::Problem::EvaluateOptions options;
   options.apply_loss_function = false;
   options.parameter_blocks = estimated_blocks_;
@@ -304,9 +329,25 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
     return Status::NotConverged(
         "the residuals or their derivatives are not finite at this estimate "
         "(the data overflow the arithmetic)");
-  CHECK_EQ(jacobian.num_cols, num_tangent());  // Ceres' Jacobian of this problem's blocks.
-  if (num_residuals) *num_residuals = jacobian.num_rows;
-  Eigen::MatrixXd information = InformationFromJacobian(jacobian);
+  CHECK_EQ(jacobian.num_cols, num_tangent());
+  return jacobian;
+}
+
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
+  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian();
+  if (!jacobian.ok()) return jacobian.status();
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
+  for (int row = 0; row < jacobian->num_rows; ++row)
+    for (int a = jacobian->rows[row]; a < jacobian->rows[row + 1]; ++a)
+      dense(row, jacobian->cols[a]) = jacobian->values[a];
+  return dense;
+}
+
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian();
+  if (!jacobian.ok()) return jacobian.status();
+  if (num_residuals) *num_residuals = jacobian->num_rows;
+  Eigen::MatrixXd information = InformationFromJacobian(*jacobian);
   if (!information.allFinite())
     return Status::NotConverged(
         "the information matrix is not finite at this estimate "

@@ -26,6 +26,9 @@ struct CalibrationParameters {
   Pose base_from_sensor;
   std::vector<Eigen::Vector3d> tcp_in_flange;
   std::vector<double> radius;
+  // The edges' lag along their scan, mm (beam latency x scan speed;
+  // BeamEdgeLagError). 0 unless estimated.
+  double edge_lag = 0.0;
 
   // Every tool at the session's values: reference offsets, zero otherwise.
   static CalibrationParameters FromSession(const Session& session);
@@ -48,19 +51,21 @@ constexpr double kLeverArmMm = 100.0;
 // Where each estimated unknown sits among the tangent coordinates of the
 // problem (the rows of its information and covariance): the sensor rotation
 // (3; tangent d of ceres::EigenQuaternionManifold, half the rotation angle),
-// the sensor position (3), per unknown tool its offset (3), then per
-// estimated radius the radius (1).
+// the sensor position (3), per unknown tool its offset (3), per estimated
+// radius the radius (1), then the edge lag (1) if estimated.
 struct ParameterLayout {
   static constexpr int kRotation = 0;
   static constexpr int kPosition = 3;
 
   int num_offsets = 0;
   int num_radii = 0;
+  bool edge_lag = false;
 
-  // First coordinate of the j-th offset / radius block.
+  // First coordinate of the j-th offset / radius block, and of the lag.
   int Offset(int j) const { return 6 + 3 * j; }
   int Radius(int j) const { return 6 + 3 * num_offsets + j; }
-  int size() const { return 6 + 3 * num_offsets + num_radii; }
+  int EdgeLag() const { return 6 + 3 * num_offsets + num_radii; }
+  int size() const { return 6 + 3 * num_offsets + num_radii + (edge_lag ? 1 : 0); }
 
   // Per coordinate, tangent to physical units: the full rotation angle
   // dtheta = 2 d (rad), lengths as they are (mm).
@@ -77,6 +82,8 @@ struct ProblemOptions {
   double loss_scale = 2.0;
   // Estimate each (non-reference) tool's ball radius from the edges.
   bool estimate_radius = false;
+  // Estimate the edges' lag (one for the session) from the edges.
+  bool estimate_edge_lag = false;
   // Noise of a located TCP per axis of {S} and of an edge position, mm.
   Eigen::Vector3d sigma_tcp = Eigen::Vector3d::Constant(0.01);
   double sigma_edge = 0.01;
@@ -117,7 +124,7 @@ class CalibrationProblem {
     bool prior = false;
     bool active = true;                   // In the problem: false for a left-out outlier.
     ceres::CostFunction* cost = nullptr;  // Owned by the problem.
-    std::array<double*, 4> parameters{};
+    std::array<double*, 5> parameters{};
     int num_parameters = 0;
   };
 
@@ -142,19 +149,24 @@ class CalibrationProblem {
   void AddTangentPrior(const Eigen::MatrixXd& directions, const CalibrationParameters& anchor);
 
   // The estimated parameter blocks in covariance order: rotation, position,
-  // then per unknown tool its offset, then per estimated radius the radius.
+  // then per unknown tool its offset, then per estimated radius the radius,
+  // then the edge lag if estimated.
   const std::vector<double*>& estimated_blocks() const { return estimated_blocks_; }
   // Tangent sizes of estimated_blocks() and their labels (one per tangent
-  // coordinate): rot_x, rot_y, rot_z, p_x, p_y, p_z, <tool>.x, ..., <tool>.radius.
+  // coordinate): rot_x, rot_y, rot_z, p_x, p_y, p_z, <tool>.x, ..., <tool>.radius,
+  // edge_lag.
   const std::vector<int>& tangent_sizes() const { return tangent_sizes_; }
   const std::vector<std::string>& labels() const { return labels_; }
   int num_tangent() const { return static_cast<int>(labels_.size()); }
   ParameterLayout layout() const {
-    return {static_cast<int>(offset_tools_.size()), static_cast<int>(radius_tools_.size())};
+    return {static_cast<int>(offset_tools_.size()), static_cast<int>(radius_tools_.size()),
+            estimates_edge_lag_};
   }
   // Session tool index of each tool offset / radius block.
   const std::vector<int>& offset_tools() const { return offset_tools_; }
   const std::vector<int>& radius_tools() const { return radius_tools_; }
+  // Whether the edge lag is estimated (the last tangent coordinate).
+  bool estimates_edge_lag() const { return estimates_edge_lag_; }
 
   // Whitened residuals of every block of blocks() (left out or not) without
   // the loss, in blocks() order, at the current values.
@@ -166,17 +178,25 @@ class CalibrationProblem {
   // is not finite: a session built in code may hold numbers that overflow the
   // arithmetic.
   StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
+  // The whitened Jacobian itself, dense, without the loss: rows of the active
+  // blocks in blocks() order (block.size rows each), columns as
+  // Information(). Fails as it.
+  StatusOr<Eigen::MatrixXd> Jacobian();
 
   int num_observations_used() const { return num_observations_used_; }
 
  private:
   // A new ceres::Problem of the active blocks, and the layout they estimate.
   void Build();
+  // The whitened Jacobian of the active blocks over estimated_blocks(),
+  // without the loss.
+  StatusOr<ceres::CRSMatrix> EvaluateJacobian();
 
   // Of the session's tools: names and which are references (given offsets).
   std::vector<std::string> tool_names_;
   std::vector<bool> reference_tools_;
   const bool estimate_radius_;
+  const bool estimate_edge_lag_;
   std::vector<std::unique_ptr<ceres::CostFunction>> costs_;
   std::unique_ptr<ceres::LossFunctionWrapper> loss_;
   std::unique_ptr<ceres::CostFunction> tangent_prior_;
@@ -187,6 +207,8 @@ class CalibrationProblem {
   double position_[3];
   std::vector<std::array<double, 3>> offsets_;
   std::vector<double> radii_;
+  double edge_lag_ = 0.0;
+  bool estimates_edge_lag_ = false;
 
   std::vector<Block> blocks_;
   std::vector<double*> estimated_blocks_;

@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include "estimator/closed_form.h"
+#include "estimator/covariance.h"
+#include "estimator/fit_report.h"
 #include "estimator/observability.h"
 
 namespace beamcal {
@@ -51,10 +53,60 @@ bool AllFinite(const CalibrationResult& r) {
   return ok;
 }
 
-// The algebraic estimate as a result: pose and offsets, the located-point
-// residuals at it, and what it leaves undetermined.
+// An algebraic estimate (`result`, at `x`) checked and reported as the joint
+// estimate checks and reports its own: observability from the data's
+// geometry, the residuals per observation, the fit against the session's
+// noise (exit 4 naming the likely cause), weak directions and warnings.
+StatusOr<CalibrationResult> FinishAlgebraic(const Session& session, const CalibrationParameters& x,
+                                            const EstimateOptions& estimate_options,
+                                            CalibrationResult result) {
+  const JointEstimatorOptions& options = estimate_options.joint;
+  const ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
+  CalibrationProblem problem(session, x, problem_options);
+  const StatusOr<Observability> observability =
+      AnalyzeObservability(problem, session, options.observability);
+  if (!observability.ok()) return observability.status().WithPrefix(result.method);
+  if (!observability->complete() && !options.allow_partial) {
+    std::string words;
+    for (const auto& w : observability->unobservable) words += (words.empty() ? "" : "; ") + w;
+    return Status::Unobservable("the data cannot determine every unknown: " + words);
+  }
+  result.rank = observability->rank;
+  result.unobservable = observability->unobservable;
+  result.determined = observability->determined;
+  result.residuals = SummarizeResiduals(&problem, problem_options);
+  result.per_observation = ObservationResiduals(session, x, problem_options, {});
+  if (SessionGivesNoise(session, problem_options.measurements)) {
+    const double rms_sigma = WhitenedRms(&problem, observability->rank);
+    if (rms_sigma > estimate_options.max_algebraic_whitened_rms)
+      return MisfitStatus(result.method, session, x, problem_options, options.solver, rms_sigma,
+                          options.max_whitened_rms);
+  }
+  // Weak directions from the covariance the data would give at this estimate
+  // (not reported: an algebraic estimate is not its minimum).
+  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
+  if (information.ok()) {
+    const StatusOr<Eigen::MatrixXd> covariance =
+        ParameterCovariance(problem, *information, *observability);
+    if (covariance.ok())
+      for (std::string& w :
+           WeakDirections(*covariance, *observability, problem, session, options.observability))
+        result.warnings.push_back(std::move(w));
+  }
+  if (options.loss != LossType::kNone)
+    result.warnings.push_back("the " + result.method +
+                              " method has no robust loss: outliers are not tested (the loss "
+                              "applies to the joint methods)");
+  AddSessionWarnings(session, problem_options.measurements, result.residuals.rms, &result);
+  result.notes.emplace_back("covariance", "none: an algebraic estimate (use method joint for one)");
+  if (!result.truth_error) AddTruthError(session, &result);
+  return result;
+}
+
+// The algebraic initializer's estimate as a result.
 StatusOr<CalibrationResult> LinearResult(const Session& session,
-                                         const JointEstimatorOptions& options) {
+                                         const EstimateOptions& estimate_options) {
+  const JointEstimatorOptions& options = estimate_options.joint;
   const auto start = std::chrono::steady_clock::now();
   JointEstimatorOptions linear = options;
   linear.initialization = Initialization::kLinear;
@@ -62,18 +114,6 @@ StatusOr<CalibrationResult> LinearResult(const Session& session,
   StatusOr<CalibrationParameters> estimate = InitialEstimate(session, linear, &how);
   if (!estimate.ok()) return estimate.status();
   if (!estimate->AllFinite()) return Status::NotConverged("the linear estimate is not finite");
-
-  const ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
-  CalibrationProblem problem(session, *estimate, problem_options);
-  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
-  if (!information.ok()) return Status::NotConverged("linear: " + information.status().message());
-  const Observability observability =
-      AnalyzeObservability(*information, problem, session, *estimate, options.observability);
-  if (!observability.complete() && !options.allow_partial) {
-    std::string words;
-    for (const auto& w : observability.unobservable) words += (words.empty() ? "" : "; ") + w;
-    return Status::Unobservable("the data cannot determine every unknown: " + words);
-  }
   CalibrationResult result;
   result.method = "linear";
   result.base_from_sensor = estimate->base_from_sensor;
@@ -84,15 +124,23 @@ StatusOr<CalibrationResult> LinearResult(const Session& session,
     t.reference = session.tools[k].offset.has_value();
     result.tools.push_back(t);
   }
-  result.residuals = SummarizeResiduals(&problem, problem_options);
-  result.rank = observability.rank;
-  result.unobservable = observability.unobservable;
   result.termination = "ALGEBRAIC";
-  result.notes.emplace_back("covariance", "none: an algebraic estimate (use method joint for one)");
-  AddTruthError(session, &result);
-  result.time_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  return result;
+  StatusOr<CalibrationResult> finished =
+      FinishAlgebraic(session, *estimate, estimate_options, std::move(result));
+  if (finished.ok())
+    finished->time_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return finished;
+}
+
+// The closed form's result as parameters of the joint problem.
+CalibrationParameters ParametersOf(const Session& session, const CalibrationResult& result) {
+  CalibrationParameters x = CalibrationParameters::FromSession(session);
+  x.base_from_sensor = result.base_from_sensor;
+  for (const ToolResult& t : result.tools)
+    if (const Tool* tool = session.FindTool(t.name))
+      x.tcp_in_flange[tool - session.tools.data()] = t.offset;
+  return x;
 }
 
 StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateOptions& options,
@@ -112,13 +160,11 @@ StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateO
       if (!cf.ok()) return cf.status();
       StatusOr<CalibrationResult> result = EstimateClosedForm(session, *cf, stages);
       if (!result.ok()) return result.status();
-      result->notes.emplace_back("covariance",
-                                 "none: an algebraic estimate (use method joint for one)");
-      if (!result->truth_error) AddTruthError(session, &*result);
-      return result;
+      const CalibrationParameters x = ParametersOf(session, *result);
+      return FinishAlgebraic(session, x, options, std::move(*result));
     }
     case Method::kLinear:
-      return LinearResult(session, options.joint);
+      return LinearResult(session, options);
   }
   return Status::InvalidInput("unknown method");
 }

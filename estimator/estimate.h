@@ -28,12 +28,27 @@ struct EstimateOptions {
   // For the joint methods; its measurements field is set from `method`.
   // allow_partial also applies to linear.
   JointEstimatorOptions joint;
+  // The algebraic methods (closed forms, linear) are refused (kNotConverged)
+  // when their whitened residual RMS exceeds this. Not the joint's
+  // max_whitened_rms: an algebraic estimate is not the least-squares minimum,
+  // so its residuals also carry its own error (RMS^2 about 1 + its squared
+  // error in sigmas per residual). The closed form, about 8 times the
+  // Cramer-Rao bound on the paper's sequence, gives 2 to 4.5 sigma there; a
+  // wrong answer such as the minimal plan's linear estimate 0.9 mm off gives
+  // about 50.
+  double max_algebraic_whitened_rms = 10.0;
 
-  Status Check() const { return OptionCheck("EstimateOptions").Member("joint", joint.Check()); }
+  Status Check() const {
+    return OptionCheck("EstimateOptions")
+        .Greater("max_algebraic_whitened_rms", max_algebraic_whitened_rms, 0.0)
+        .Member("joint", joint.Check());
+  }
 };
 
 // Estimates `session` with options.method. Results carry truth_error when the
-// session has a truth. Algebraic methods (closed-form, linear) give no
+// session has a truth. Every method reports its residuals per observation,
+// judges observability from the data's geometry and checks its fit against
+// the session's noise. Algebraic methods (closed-form, linear) give no
 // covariance: their sigma entries are null and a note says why. For the
 // closed-form methods `stages` (if given) receives the stage outputs.
 StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,

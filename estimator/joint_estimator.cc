@@ -107,8 +107,8 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   StatusOr<JointState> state = PrepareJoint(session, options);
   if (!state.ok()) return state.status();
   using Stage = Status (*)(const Session&, const JointEstimatorOptions&, JointState*);
-  for (Stage stage : {InitializeJoint, PrefitLocatedPoints, EstimateNoiseScale, FitInliers,
-                      AnalyzeAndGauge, CheckFit, ComputeJointCovariance}) {
+  for (Stage stage : {InitializeJoint, PrefitLocatedPoints, DecideEdgeLag, EstimateNoiseScale,
+                      FitInliers, AnalyzeAndGauge, CheckFit, ComputeJointCovariance}) {
     if (Status s = stage(session, options, &*state); !s.ok()) return s;
   }
   CalibrationResult result = JointResult(session, options, &*state);

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "estimator/closed_form.h"
 #include "estimator/covariance.h"
+#include "estimator/fit_report.h"
 #include "glog/logging.h"
 
 namespace beamcal {
@@ -18,6 +20,10 @@ Status Solve(const ceres::Solver::Options& options, CalibrationProblem* problem,
   if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
     return Status::NotConverged("the solver failed: " + summary->message);
   return Status::Ok();
+}
+
+const char* MethodOf(const JointEstimatorOptions& options) {
+  return options.measurements == MeasurementKind::kEdges ? "joint-edges" : "joint";
 }
 
 // Robust noise scale (1.4826 x median absolute value) of the whitened
@@ -70,8 +76,8 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 }
 
 // The information of `problem` at its values, the variance factor of the
-// final solve and the observability (from the information scaled by the
-// variance factor where the noise was estimated).
+// final solve and the observability (from the data's geometry: the same at
+// any noise level, given or estimated).
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
@@ -80,13 +86,21 @@ Status Analyze(const Session& session, const JointEstimatorOptions& options,
   state->information = std::move(*evaluated);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
-  const double scale = est.sigma_known ? 1.0 : est.variance_factor;
-  est.observability = AnalyzeObservability(state->information / scale, *problem, session,
-                                           state->parameters, options.observability);
+  StatusOr<Observability> observability =
+      AnalyzeObservability(*problem, session, options.observability);
+  if (!observability.ok()) return observability.status();
+  est.observability = std::move(*observability);
   return Status::Ok();
 }
 
 }  // namespace
+
+ProblemOptions JointState::InlierOptions() const {
+  ProblemOptions inliers = problem;
+  inliers.drop_point = drop_point;
+  inliers.drop_edge = drop_edge;
+  return inliers;
+}
 
 bool AllLocated(const Session& session) {
   return std::all_of(session.observations.begin(), session.observations.end(),
@@ -227,6 +241,21 @@ Status PrefitLocatedPoints(const Session&, const JointEstimatorOptions& options,
   return Status::Ok();
 }
 
+Status DecideEdgeLag(const Session& session, const JointEstimatorOptions& options,
+                     JointState* state) {
+  // Not with an estimated radius: the layout keeps the radii last.
+  if (!state->any_edges || options.estimate_radius) return Status::Ok();
+  ProblemOptions with_lag = state->problem;
+  with_lag.estimate_edge_lag = true;
+  CalibrationProblem problem(session, state->parameters, with_lag);
+  if (!problem.estimates_edge_lag()) return Status::Ok();
+  const StatusOr<Observability> observability =
+      AnalyzeObservability(problem, session, options.observability);
+  if (!observability.ok()) return observability.status();
+  state->problem.estimate_edge_lag = observability->determined[problem.layout().EdgeLag()];
+  return Status::Ok();
+}
+
 Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& options,
                           JointState* state) {
   if (state->estimate.sigma_known) return Status::Ok();
@@ -283,12 +312,18 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
     if (IsOutlier(*state, i)) est.outliers.push_back(static_cast<int>(i));
   const size_t used = session.observations.size();
   if (est.outliers.size() > options.max_outlier_fraction * used) {
-    return Status::NotConverged(
+    const std::string refusal =
         std::to_string(est.outliers.size()) + " of " + std::to_string(used) +
         " observations do not fit the model (more than the allowed " +
         std::to_string(static_cast<int>(100 * options.max_outlier_fraction)) +
-        "%): the estimate would be unreliable; check the tool, the sensor and "
-        "the robot poses");
+        "%): the estimate would be unreliable";
+    // Where the session gives its noise, name the likely cause as the fit
+    // check does (a prior, a reference tool, the noise level).
+    if (!est.sigma_known)
+      return Status::NotConverged(refusal + "; check the tool, the sensor and the robot poses");
+    CalibrationProblem all(session, state->parameters, state->problem);
+    return MisfitStatus(refusal, session, state->parameters, state->problem, options.solver,
+                        WhitenedRms(&all, all.num_tangent()), options.max_whitened_rms);
   }
   return Status::Ok();
 }
@@ -315,7 +350,7 @@ Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& opti
   return Analyze(session, options, &problem, state);
 }
 
-Status CheckFit(const Session&, const JointEstimatorOptions& options, JointState* state) {
+Status CheckFit(const Session& session, const JointEstimatorOptions& options, JointState* state) {
   const JointEstimate& est = state->estimate;
   if (est.summary.termination_type != ceres::CONVERGENCE &&
       est.summary.termination_type != ceres::USER_SUCCESS) {
@@ -323,13 +358,9 @@ Status CheckFit(const Session&, const JointEstimatorOptions& options, JointState
                                 std::to_string(est.summary.iterations.size()) +
                                 " iterations: " + est.summary.message);
   }
-  if (est.sigma_known && std::sqrt(est.variance_factor) > options.max_whitened_rms) {
-    return Status::NotConverged(
-        "the solution does not fit the data: residual RMS is " +
-        std::to_string(std::sqrt(est.variance_factor)) +
-        " sigma (a wrong local minimum, or the noise level in the session is "
-        "wrong)");
-  }
+  if (est.sigma_known && std::sqrt(est.variance_factor) > options.max_whitened_rms)
+    return MisfitStatus(MethodOf(options), session, state->parameters, state->InlierOptions(),
+                        options.solver, std::sqrt(est.variance_factor), options.max_whitened_rms);
   return Status::Ok();
 }
 
@@ -360,8 +391,14 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
     if (!problem.blocks()[b].prior && problem.blocks()[b].active)
       est.cost_per_observation[problem.blocks()[b].observation] += 0.5 * residuals[b].squaredNorm();
   for (int i : est.outliers) result.residuals.outliers.push_back(session.observations[i].id);
+  result.per_observation =
+      ObservationResiduals(session, parameters, state->InlierOptions(), est.outliers);
+  result.warnings =
+      WeakDirections(est.covariance, est.observability, problem, session, options.observability);
+  AddSessionWarnings(session, options.measurements,
+                     state->any_points ? est.sigma_tcp.maxCoeff() : est.sigma_edge, &result);
 
-  result.method = options.measurements == MeasurementKind::kEdges ? "joint-edges" : "joint";
+  result.method = MethodOf(options);
   result.base_from_sensor = parameters.base_from_sensor;
   const std::vector<bool>& determined = est.observability.determined;
   auto sigma_of = [&](int i) -> std::optional<double> {
@@ -407,6 +444,12 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
   result.iterations = est.iterations;
   result.termination = ceres::TerminationTypeToString(est.summary.termination_type);
   result.notes.emplace_back("initialization", est.initialization);
+  if (layout.edge_lag) {
+    char lag[128];
+    std::snprintf(lag, sizeof(lag), "%.5f mm +- %.5f mm along each scan (latency x scan speed)",
+                  parameters.edge_lag, sigma_of(layout.EdgeLag()).value_or(NAN));
+    result.notes.emplace_back("edge_lag", lag);
+  }
   if (!est.sigma_known) {
     result.notes.emplace_back("noise",
                               "estimated from the residuals (a-posteriori variance factor " +

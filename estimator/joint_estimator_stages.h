@@ -40,6 +40,9 @@ struct JointState {
   int num_residuals = 0;
   // The details the caller may ask for.
   JointEstimate estimate;
+
+  // `problem` with the outliers left out.
+  ProblemOptions InlierOptions() const;
 };
 
 // Refuses what no stage can use (no observations; edges without a ball or a
@@ -58,6 +61,13 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
 // edge fit in the right basin, at the cost of one small solve.
 Status PrefitLocatedPoints(const Session& session, const JointEstimatorOptions& options,
                            JointState* state);
+
+// With edges: whether they determine their lag (beam latency x scan speed,
+// BeamEdgeLagError), judged as every unknown is; if so it is estimated (scans
+// in both directions determine it, and so do one-way scans along two axes of
+// beams crossing at an angle; scans along one axis only do not).
+Status DecideEdgeLag(const Session& session, const JointEstimatorOptions& options,
+                     JointState* state);
 
 // Unknown noise: one plain fit, then the noise level from its residuals
 // (1.4826 x their median absolute value), so that the robust loss and the
@@ -78,7 +88,8 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
 Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& options,
                        JointState* state);
 
-// The solver converged and, with a known noise level, the fit matches it.
+// The solver converged and, with a known noise level, the fit matches it
+// (else exit 4 naming the likely cause, MisfitStatus).
 Status CheckFit(const Session& session, const JointEstimatorOptions& options, JointState* state);
 
 // The covariance of the estimate, scaled by the variance factor where the
@@ -86,8 +97,8 @@ Status CheckFit(const Session& session, const JointEstimatorOptions& options, Jo
 Status ComputeJointCovariance(const Session& session, const JointEstimatorOptions& options,
                               JointState* state);
 
-// The result file's fields from the finished state, and the details'
-// per-observation costs.
+// The result file's fields from the finished state (with the residual of
+// each observation and the warnings), and the details' per-observation costs.
 CalibrationResult JointResult(const Session& session, const JointEstimatorOptions& options,
                               JointState* state);
 

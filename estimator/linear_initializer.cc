@@ -32,6 +32,31 @@ Eigen::VectorXd SolveLeastSquares(const Eigen::MatrixXd& ata, const Eigen::Vecto
   return scale.asDiagonal() * (v * inv.asDiagonal() * v.transpose() * (scale.asDiagonal() * atb));
 }
 
+// The rotation Q whose first `dimension` columns are nearest to the columns
+// of `columns` (vec of 3 x dimension), completed to a rotation: the polar
+// factor for 2 and 3 columns, the unit vector for 1, the identity for none.
+Eigen::Matrix3d CompleteRotation(const Eigen::VectorXd& columns, int dimension) {
+  if (dimension == 3) return ProjectToRotation(Eigen::Map<const Eigen::Matrix3d>(columns.data()));
+  Eigen::Matrix3d q = Eigen::Matrix3d::Identity();
+  if (dimension == 2) {
+    Eigen::MatrixXd q12 = Eigen::Map<const Eigen::MatrixXd>(columns.data(), 3, 2);
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(q12, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Eigen::MatrixXd ortho = svd.matrixU() * svd.matrixV().transpose();
+    q.col(0) = ortho.col(0);
+    q.col(1) = ortho.col(1);
+  } else if (dimension == 1 && columns.norm() > 0.0) {
+    q.col(0) = columns.normalized();
+    // Any unit vector perpendicular to it: the rotation about the line is free.
+    int smallest;
+    q.col(0).cwiseAbs().minCoeff(&smallest);
+    q.col(1) = q.col(0).cross(Eigen::Vector3d::Unit(smallest)).normalized();
+  } else {
+    return q;
+  }
+  q.col(2) = q.col(0).cross(q.col(1));
+  return q;
+}
+
 struct Row {
   int observation;
   int tool;  // Index into the unknown tools, -1 for a reference tool.
@@ -75,27 +100,36 @@ StatusOr<LinearEstimate> LinearInitialize(const Session& session,
         std::to_string(rows.size()));
   mean /= static_cast<double>(rows.size());
 
-  // The plane of the points, if they are coplanar.
+  // The directions the points spread in.
   Eigen::Matrix3d spread = Eigen::Matrix3d::Zero();
   for (const Row& r : rows)
     spread += (*points[r.observation] - mean) * (*points[r.observation] - mean).transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(spread);
   const Eigen::Vector3d s = pca.eigenvalues().cwiseMax(0.0).cwiseSqrt();  // Ascending.
-  if (s(1) <= options.coplanar_ratio * s(2))
-    return Status::Unobservable(
-        "the located TCPs lie on one line (or one point) of the sensor: move the "
-        "TCP to sensor positions off that line");
-  const bool coplanar = s(0) <= options.coplanar_ratio * s(2);
-  // Basis B = [b1 b2 n] of {S}: the points' coordinates c = B^T m; with
-  // Q = R B, R m = Q c. Coplanar: c_3 is the same for all points, so its term
-  // merges with p and only q1, q2 are unknown (p is solved again below).
+  // How many directions the points span: 0 (one point, a pivot), 1 (a
+  // line), 2 (a plane) or 3. A point's own size sets the scale of "one
+  // point" (1 mm at the origin of {S}).
+  int dimension = 3;
+  if (s(2) <= options.coplanar_ratio * std::max(mean.norm(), 1.0)) {
+    dimension = 0;
+  } else if (s(1) <= options.coplanar_ratio * s(2)) {
+    dimension = 1;
+  } else if (s(0) <= options.coplanar_ratio * s(2)) {
+    dimension = 2;
+  }
+  // Basis B = [b1 b2 b3] of {S} along the spread: the points' coordinates
+  // c = B^T m; with Q = R B, R m = Q c. Beyond `dimension`, c_i is the same
+  // for all points, so its term merges with p and only the first
+  // `dimension` columns of Q are unknown (p is solved again below); the
+  // rest of R is then not determined by the points and is completed as a
+  // rotation (the joint estimate reports it undetermined).
   Eigen::Matrix3d basis = Eigen::Matrix3d::Identity();
-  if (coplanar) {
+  if (dimension < 3) {
     basis.col(0) = pca.eigenvectors().col(2);
     basis.col(1) = pca.eigenvectors().col(1);
     basis.col(2) = basis.col(0).cross(basis.col(1));
   }
-  const int rotation_columns = coplanar ? 6 : 9;
+  const int rotation_columns = 3 * dimension;
   const int n = rotation_columns + 3 + 3 * num_unknown;
 
   Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(n, n);
@@ -120,20 +154,7 @@ StatusOr<LinearEstimate> LinearInitialize(const Session& session,
   bool determined_first;
   const Eigen::VectorXd x = SolveLeastSquares(ata, atb, options.rank_tolerance, &determined_first);
 
-  Eigen::Matrix3d q;
-  if (coplanar) {
-    // Nearest orthonormal pair to [q1 q2] (polar factor), q3 = q1 x q2.
-    Eigen::MatrixXd q12(3, 2);
-    q12.col(0) = x.segment<3>(0);
-    q12.col(1) = x.segment<3>(3);
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(q12, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    const Eigen::MatrixXd ortho = svd.matrixU() * svd.matrixV().transpose();
-    q.col(0) = ortho.col(0);
-    q.col(1) = ortho.col(1);
-    q.col(2) = q.col(0).cross(q.col(1));
-  } else {
-    q = ProjectToRotation(Eigen::Map<const Eigen::Matrix3d>(x.data()));
-  }
+  const Eigen::Matrix3d q = CompleteRotation(x.head(rotation_columns), dimension);
   const Eigen::Matrix3d rotation = q * basis.transpose();
 
   // Second step: p and t with R fixed.

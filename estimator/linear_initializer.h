@@ -16,7 +16,9 @@ namespace beamcal {
 struct LinearInitializerOptions {
   // The located points are treated as coplanar (and the third column of R is
   // completed by a cross product) when the smallest singular value of their
-  // centred spread is below this fraction of the largest.
+  // centred spread is below this fraction of the largest; as collinear when
+  // the middle one is; as one point when the largest is below this fraction
+  // of the points' distance from the origin of {S} (1 mm at least).
   double coplanar_ratio = 1e-6;
   // Eigenvalues of the scaled normal matrix below this fraction of the
   // largest are a null space: the solution is then the minimum-norm one and
@@ -44,8 +46,11 @@ struct LinearEstimate {
 // projects R onto SO(3) with the SVD (U diag(1, 1, det(U V^T)) V^T), then
 // solves [I3, -R_Fj] [p; t] = p_Fj - R m_j again with R fixed. Needs >= 5
 // located observations, rotations about two axes and non-coplanar points for
-// the first step; coplanar points (one circle in a plane) are handled by
-// solving for two columns of R in the plane's basis and completing the third.
+// the first step; points that span fewer directions are handled by solving
+// for as many columns of R in the basis of their spread and completing the
+// rest: two for a plane (one circle), one for a line, none for one point (a
+// pivot: R is then the identity, and the second step is the least-squares
+// pivot solve [R_Fj, -I3] [t; p] = -p_Fj for m_j = 0).
 // `points[j]` is the located TCP of observation j (nullopt: not used).
 StatusOr<LinearEstimate> LinearInitialize(const Session& session,
                                           const std::vector<std::optional<Eigen::Vector3d>>& points,

@@ -6,22 +6,42 @@
 #include <cmath>
 #include <cstdio>
 
+#include "estimator/edge_points.h"
 #include "estimator/motion_analysis.h"
 #include "glog/logging.h"
 
 namespace beamcal {
 namespace {
 
+// A coordinate (or block) moved by less than this share of a unit null
+// direction (physical metric) is not involved in it.
+constexpr double kInvolved = 1e-3;
+
 std::string Direction(const Eigen::Vector3d& v) {
   Eigen::Vector3d u = v.normalized();
-  // A direction has no sign: show the one with a positive largest component.
-  int largest;
-  u.cwiseAbs().maxCoeff(&largest);
-  if (u(largest) < 0.0) u = -u;
+  // A direction has no sign: show the one whose first shown component is
+  // positive (not the largest: two of equal size would flip with rounding).
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(u(i)) >= 5e-4) {
+      if (u(i) < 0.0) u = -u;
+      break;
+    }
   for (int i = 0; i < 3; ++i)
     if (std::abs(u(i)) < 5e-4) u(i) = 0.0;  // No "-0.000".
   char buf[96];
   std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", u.x(), u.y(), u.z());
+  return buf;
+}
+
+std::string Point(const Eigen::Vector3d& p) {
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", p.x(), p.y(), p.z());
+  return buf;
+}
+
+std::string Number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.3g", v);
   return buf;
 }
 
@@ -43,11 +63,72 @@ Eigen::Vector3d DominantDirection(const Eigen::MatrixXd& block) {
   return svd.matrixU().col(0);
 }
 
-// The words for the null space `n` (physical coordinates: rotations as mm at
-// kLeverArmMm, lengths in mm; unit columns).
+// The located TCP of each observation in {S}: tcp_S, else fitted to its
+// edges, else (edges that do not fix it) where `parameters` put it.
+std::vector<Eigen::Vector3d> LocatedTcps(const Session& session,
+                                         const CalibrationParameters& parameters) {
+  std::vector<Eigen::Vector3d> points;
+  for (const Observation& o : session.observations) {
+    const Tool* tool = session.FindTool(o.tool);
+    std::optional<Eigen::Vector3d> m = o.tcp_in_sensor;
+    if (!m) m = FitTcpToEdges(o, session.sensor, tool->radius);
+    if (!m) {
+      const int k = static_cast<int>(tool - session.tools.data());
+      m = parameters.base_from_sensor.Inverse() *
+          (o.base_from_flange * parameters.tcp_in_flange[k]);
+    }
+    points.push_back(*m);
+  }
+  return points;
+}
+
+// Largest distance of the used points from their centroid, and of their
+// distance from the line through it along `axis` (unit, in {S}).
+double Spread(const Observability& obs, const std::vector<bool>& used,
+              const Eigen::Vector3d& axis = Eigen::Vector3d::Zero()) {
+  double spread = 0.0;
+  for (size_t i = 0; i < obs.points.size(); ++i) {
+    if (!used[i]) continue;
+    const Eigen::Vector3d d = obs.points[i] - obs.centroid;
+    spread = std::max(spread, (d - d.dot(axis) * axis).norm());
+  }
+  return spread;
+}
+
+// The words for the sensor rotation directions of the null space
+// (`rotations`: 3 x k, full angles, unit columns).
+std::string DescribeRotation(const Eigen::MatrixXd& rotations, const Observability& obs,
+                             const std::vector<bool>& used, const CalibrationParameters& x) {
+  const int num_rot = static_cast<int>(rotations.cols());
+  const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
+  const Eigen::Vector3d axis_b = rotations.col(0).normalized();
+  const std::string about = num_rot == 3 ? "" : " about " + Direction(axis_b) + " in {B}";
+  const double spread = Spread(obs, used);
+  if (num_rot == 3 || spread == 0.0) {
+    std::string text = "sensor rotation" + about +
+                       " is undetermined: the TCP was always located at one point of the sensor " +
+                       Point(obs.centroid) + " in {S} (pivot-like";
+    if (spread > 0.0) text += ", within " + Number(spread) + " mm";
+    text += "); translate the flange so the TCP visits other sensor positions in two directions";
+    if (obs.centroid.norm() > 0.0)
+      text += "; until then the sensor position is known only through that point, at " +
+              Point(x.base_from_sensor.translation + r * obs.centroid) + " in {B}";
+    return text;
+  }
+  const Eigen::Vector3d axis_s = r.transpose() * axis_b;
+  if (num_rot == 1 && Spread(obs, used, axis_s) <= kInvolved * spread)
+    return "sensor rotation" + about +
+           " is undetermined: the TCP was always located on one line of the sensor, along " +
+           Direction(axis_s) + " in {S}; move the TCP to sensor positions off that line";
+  return "sensor rotation" + about +
+         " is undetermined (it trades off with the tool direction): add pure translations of the "
+         "flange in two directions, or rotations at another flange position";
+}
+
+// The words for the null space `n` (physical coordinates, orthonormal columns).
 std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationProblem& problem,
-                                  const Session& session, const CalibrationParameters& parameters) {
-  constexpr double kInvolved = 1e-3;
+                                  const Session& session, const Observability& obs,
+                                  const std::vector<bool>& used, const CalibrationParameters& x) {
   std::vector<std::string> words;
   if (n.cols() == 0) return words;
   const MotionSummary motions = AnalyzeMotions(session);
@@ -58,53 +139,17 @@ std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationPro
   int num_rot = 0;
   for (int i = 0; i < rot_svd.singularValues().size(); ++i)
     num_rot += rot_svd.singularValues()(i) > kInvolved;
-  const Eigen::MatrixXd with_rotation = rotated.leftCols(num_rot);
+  if (num_rot > 0)
+    words.push_back(DescribeRotation(rotated.topLeftCorner(3, num_rot), obs, used, x));
   const Eigen::MatrixXd without_rotation = rotated.rightCols(n.cols() - num_rot);
-  // Rows of the non-rotating null directions. With none, an empty block:
-  // Eigen's middleRows of a matrix without columns offsets a null pointer.
-  auto rows = [&](int start, int count) -> Eigen::MatrixXd {
-    if (without_rotation.cols() == 0) return Eigen::MatrixXd(count, 0);
-    return without_rotation.middleRows(start, count);
-  };
-
-  if (num_rot > 0) {
-    // The predicted TCPs in {S}: all at one point means a pivot-like session.
-    const Eigen::Matrix3d r = parameters.base_from_sensor.RotationMatrix();
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    std::vector<Eigen::Vector3d> tcps;
-    for (const Observation& o : session.observations) {
-      const Tool* tool = session.FindTool(o.tool);
-      const int k = static_cast<int>(tool - session.tools.data());
-      tcps.push_back(r.transpose() * (o.base_from_flange * parameters.tcp_in_flange[k] -
-                                      parameters.base_from_sensor.translation));
-      mean += tcps.back();
-    }
-    mean /= std::max<size_t>(1, tcps.size());
-    double spread = 0.0;
-    for (const auto& t : tcps) spread = std::max(spread, (t - mean).norm());
-    const std::string how_many =
-        num_rot == 3 ? "" : " about " + Direction(with_rotation.topRows(3).col(0)) + " in {B}";
-    if (spread < 1.0) {
-      char where[96];
-      std::snprintf(where, sizeof(where), "(%.2f, %.2f, %.2f)", mean.x(), mean.y(), mean.z());
-      words.push_back("sensor rotation" + how_many +
-                      " is undetermined: the TCP was always located at one point of the sensor " +
-                      where +
-                      " in {S} (pivot-like); translate the flange so the TCP visits other "
-                      "sensor positions in two directions");
-    } else {
-      words.push_back("sensor rotation" + how_many +
-                      " is undetermined (it trades off with the tool direction): add pure "
-                      "translations of the flange in two directions, or rotations at another "
-                      "flange position");
-    }
-  }
+  // No middleRows below without non-rotating directions: Eigen's middleRows
+  // of a matrix without columns offsets a null pointer.
 
   // Per tool: how many non-rotating null directions involve its offset.
   const auto& offset_tools = problem.offset_tools();
   const ParameterLayout layout = problem.layout();
-  for (size_t j = 0; j < offset_tools.size(); ++j) {
-    const Eigen::MatrixXd block = rows(layout.Offset(j), 3);
+  for (size_t j = 0; j < offset_tools.size() && without_rotation.cols() > 0; ++j) {
+    const Eigen::MatrixXd block = without_rotation.middleRows(layout.Offset(j), 3);
     const int rank = BlockRank(block, kInvolved);
     if (rank == 0) continue;
     const Tool& tool = session.tools[offset_tools[j]];
@@ -131,12 +176,17 @@ std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationPro
     words.push_back(text);
   }
   // Radii (estimated from edges) that the edges cannot separate.
-  for (size_t j = 0; j < problem.radius_tools().size(); ++j) {
-    if (BlockRank(rows(layout.Radius(j), 1), kInvolved) == 0) continue;
+  for (size_t j = 0; j < problem.radius_tools().size() && without_rotation.cols() > 0; ++j) {
+    if (BlockRank(without_rotation.middleRows(layout.Radius(j), 1), kInvolved) == 0) continue;
     words.push_back("tool " + session.tools[problem.radius_tools()[j]].name +
                     ": its radius is undetermined from the edges (they do not separate it from the "
                     "TCP position): do not estimate it, or scan the ball from more directions");
   }
+  if (problem.estimates_edge_lag() && without_rotation.cols() > 0 &&
+      BlockRank(without_rotation.middleRows(layout.EdgeLag(), 1), kInvolved) > 0)
+    words.push_back(
+        "the edges' lag (beam latency x scan speed) is undetermined: scan each way (two-way) so "
+        "that it separates from the TCP");
   // Sensor position directions that no tool explains (e.g. no measurements).
   if (words.empty())
     words.push_back("sensor position along " + Direction(DominantDirection(n.middleRows(3, 3))) +
@@ -144,64 +194,176 @@ std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationPro
   return words;
 }
 
+// The indices of the column-scaled geometric Jacobian `g` (Driels &
+// Pathre), over its first obs->rank singular values.
+void SetIndices(const Eigen::MatrixXd& g, Observability* obs) {
+  const int n = static_cast<int>(g.cols());
+  Eigen::VectorXd column = g.colwise().norm().transpose();
+  for (int i = 0; i < n; ++i)
+    if (!(column(i) > 0.0)) column(i) = 1.0;
+  Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
+  if (g.rows() > 0) {
+    const Eigen::VectorXd values =
+        Eigen::JacobiSVD<Eigen::MatrixXd>(g * column.cwiseInverse().asDiagonal()).singularValues();
+    s.head(values.size()) = values;
+  }
+  obs->scaled_singular_values = s;
+  if (obs->rank == 0) return;
+  const Eigen::VectorXd observed = s.head(obs->rank);
+  obs->e_optimality = observed(obs->rank - 1);
+  obs->condition_number = obs->e_optimality > 0.0 ? observed(0) / obs->e_optimality : INFINITY;
+  obs->log_d_optimality = observed.array().max(1e-300).log().sum();
+}
+
 }  // namespace
 
-Observability AnalyzeObservability(const Eigen::MatrixXd& information,
-                                   const CalibrationProblem& problem, const Session& session,
-                                   const CalibrationParameters& parameters,
-                                   const ObservabilityOptions& options) {
+StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
+                                             const ObservabilityOptions& options) {
   BEAMCAL_CHECK_OPTIONS(options);
-  const int n = static_cast<int>(information.rows());
-  CHECK_EQ(n, problem.num_tangent());  // `information` is problem.Information().
+  const int n = problem.num_tangent();
+  const CalibrationParameters x = problem.Parameters();
+  StatusOr<Eigen::MatrixXd> jacobian = problem.Jacobian();
+  if (!jacobian.ok()) return jacobian.status();
   Observability obs;
   obs.num_parameters = n;
 
-  // Physical metric: a rotation tangent d (half angle) is the angle 2 d, worth
-  // 2 d kLeverArmMm millimetres.
-  const Eigen::VectorXd physical_scale = problem.layout().TangentToMetric();
-  const Eigen::MatrixXd info_phys = physical_scale.cwiseInverse().asDiagonal() * information *
-                                    physical_scale.cwiseInverse().asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info_phys);
-  const Eigen::VectorXd& mu = eig.eigenvalues();  // Ascending.
-  const double mu_max = std::max(mu.maxCoeff(), 0.0);
-  const double floor = std::max(options.null_tolerance * mu_max,
-                                1.0 / (options.max_sigma_mm * options.max_sigma_mm));
-  int num_null = 0;
-  while (num_null < n && mu(num_null) < floor) ++num_null;
-  const Eigen::MatrixXd null_phys = eig.eigenvectors().leftCols(num_null);
-  obs.rank = n - num_null;
-  obs.null_space = physical_scale.cwiseInverse().asDiagonal() * null_phys;
-
-  // Column-scaled indices.
-  Eigen::VectorXd column = information.diagonal().cwiseMax(0.0).cwiseSqrt();
-  for (int i = 0; i < n; ++i)
-    if (column(i) == 0.0) column(i) = 1.0;
-  const Eigen::MatrixXd scaled =
-      column.cwiseInverse().asDiagonal() * information * column.cwiseInverse().asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> scaled_eig(scaled, Eigen::EigenvaluesOnly);
-  obs.scaled_singular_values = scaled_eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().reverse();
-  if (obs.rank > 0) {
-    const Eigen::VectorXd observed = obs.scaled_singular_values.head(obs.rank);
-    obs.e_optimality = observed(obs.rank - 1);
-    obs.condition_number = obs.e_optimality > 0.0 ? observed(0) / obs.e_optimality : INFINITY;
-    obs.log_d_optimality = observed.array().max(1e-300).log().sum();
-  }
-
-  // Determined coordinates: the spread the unobservable directions would
-  // give each one, sum_k u_k(i)^2 / mu_k (physical units), stays within
-  // max_sigma_mm.
-  obs.determined.assign(n, true);
-  if (num_null > 0) {
-    const double mu_floor = std::max(options.null_tolerance * mu_max, 1e-300);
-    for (int i = 0; i < n; ++i) {
-      double variance = 0.0;
-      for (int k = 0; k < num_null; ++k)
-        variance += null_phys(i, k) * null_phys(i, k) / std::max(mu(k), mu_floor);
-      obs.determined[i] = std::sqrt(variance) <= options.max_sigma_mm;
+  // The lever arms: located TCPs, centred on their centroid so that the
+  // rotation columns hold only the spread of the points (the rest of a
+  // rotation is a translation of the sensor, already a column).
+  obs.points = LocatedTcps(session, x);
+  std::vector<bool> used(session.observations.size(), false);
+  int num_used = 0;
+  for (const CalibrationProblem::Block& b : problem.blocks())
+    if (b.active && !b.prior && !used[b.observation]) {
+      used[b.observation] = true;
+      obs.centroid += obs.points[b.observation];
+      ++num_used;
     }
-    obs.unobservable = Describe(null_phys, problem, session, parameters);
+  if (num_used > 0) obs.centroid /= num_used;
+
+  // The geometric Jacobian in coordinates (d, p_c, t, radius): d the
+  // rotation tangent (half angle, Exp(2 d) R), p_c the sensor point at the
+  // centroid, p_c = p + R c. A block's residual depends on the predicted TCP
+  // in {S}, R^T (y - p), through some G, so its p columns are J_p = -G R^T
+  // and, with the measured lever arm R (m - c) in place of y - p - R c, its
+  // rotation columns are G R^T [R (m - c)]_x 2 = -2 J_p [R (m - c)]_x.
+  const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
+  Eigen::MatrixXd g = std::move(*jacobian);
+  int row = 0;
+  // The Jacobian's rows are the active blocks' (a left-out outlier has none).
+  for (const CalibrationProblem::Block& b : problem.blocks()) {
+    if (!b.active) continue;
+    if (!b.prior)
+      g.block(row, 0, b.size, 3) =
+          -2.0 * g.block(row, 3, b.size, 3) * Skew(r * (obs.points[b.observation] - obs.centroid));
+    row += b.size;
   }
+
+  // The judgement, in the physical metric (rotations about the centroid as
+  // mm at kLeverArmMm, lengths in mm), where every column says how far the
+  // measurements move per mm: a direction is undetermined when a unit move
+  // along it shifts them by less than null_tolerance of what the best
+  // direction of the measurements does. A prior is a constraint of the
+  // geometry whatever its sigma: its rows count at that reference weight
+  // (its sigma shows in the covariance). A common factor on every sigma
+  // scales all singular values alike: no rank change.
+  const Eigen::VectorXd metric = problem.layout().TangentToMetric();
+  Eigen::MatrixXd g_phys = g * metric.cwiseInverse().asDiagonal();
+  std::vector<int> prior_rows;
+  Eigen::MatrixXd measurements(g.rows(), n);
+  int num_rows = 0;
+  row = 0;
+  for (const CalibrationProblem::Block& b : problem.blocks()) {
+    if (!b.active) continue;
+    for (int i = 0; i < b.size; ++i)
+      if (b.prior)
+        prior_rows.push_back(row + i);
+      else
+        measurements.row(num_rows++) = g_phys.row(row + i);
+    row += b.size;
+  }
+  const double reference =
+      num_rows > 0
+          ? Eigen::JacobiSVD<Eigen::MatrixXd>(measurements.topRows(num_rows)).singularValues()(0)
+          : 1.0;
+  for (int i : prior_rows)
+    if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
+  Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
+  Eigen::MatrixXd v = Eigen::MatrixXd::Identity(n, n);
+  if (g.rows() > 0) {
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(g_phys, Eigen::ComputeFullV);
+    s.head(svd.singularValues().size()) = svd.singularValues();
+    v = svd.matrixV();
+  }
+  while (obs.rank < n && s(obs.rank) > options.null_tolerance * reference) ++obs.rank;
+  SetIndices(g, &obs);
+
+  // Null directions back to the problem's tangent coordinates (p = p_c -
+  // R c: dp = dp_c + 2 [R c]_x d), then orthonormal in the physical metric.
+  const int num_null = n - obs.rank;
+  Eigen::MatrixXd null_tangent = metric.cwiseInverse().asDiagonal() * v.rightCols(num_null);
+  null_tangent.middleRows(3, 3) += 2.0 * Skew(r * obs.centroid) * null_tangent.topRows(3);
+  Eigen::MatrixXd null_phys = metric.asDiagonal() * null_tangent;
+  if (num_null > 0) {
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(null_phys, Eigen::ComputeThinU);
+    null_phys = svd.matrixU();
+  }
+  obs.null_space = metric.cwiseInverse().asDiagonal() * null_phys;
+  obs.determined.assign(n, true);
+  for (int i = 0; i < n && num_null > 0; ++i)
+    obs.determined[i] = null_phys.row(i).norm() <= kInvolved;
+  obs.unobservable = Describe(null_phys, problem, session, obs, used, x);
   return obs;
+}
+
+std::vector<std::string> WeakDirections(const Eigen::MatrixXd& covariance,
+                                        const Observability& observability,
+                                        const CalibrationProblem& problem, const Session& session,
+                                        const ObservabilityOptions& options) {
+  const int n = problem.num_tangent();
+  CHECK_EQ(covariance.rows(), n);
+  // Full angles to the physical metric; leave out the undetermined directions.
+  Eigen::VectorXd metric = Eigen::VectorXd::Ones(n);
+  metric.head<3>().setConstant(kLeverArmMm);
+  const Eigen::MatrixXd null_phys =
+      problem.layout().TangentToMetric().asDiagonal() * observability.null_space;
+  const Eigen::MatrixXd project =
+      Eigen::MatrixXd::Identity(n, n) - null_phys * null_phys.transpose();
+  const Eigen::MatrixXd cov =
+      project * metric.asDiagonal() * covariance * metric.asDiagonal() * project;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(0.5 * (cov + cov.transpose()));
+  std::vector<std::string> words;
+  for (int k = n - 1; k >= 0; --k) {
+    const double sigma = std::sqrt(std::max(0.0, eig.eigenvalues()(k)));
+    if (!(sigma > options.weak_sigma_mm)) break;
+    const Eigen::VectorXd u = eig.eigenvectors().col(k);
+    // The block that moves most along this direction names it.
+    int best = 0;  // 0 rotation, 1 position, 2 + j tool j, then radii.
+    double best_share = u.head<3>().norm();
+    if (u.segment<3>(3).norm() > best_share) best = 1, best_share = u.segment<3>(3).norm();
+    const auto& tools = problem.offset_tools();
+    for (size_t j = 0; j < tools.size(); ++j)
+      if (u.segment<3>(6 + 3 * j).norm() > best_share)
+        best = 2 + static_cast<int>(j), best_share = u.segment<3>(6 + 3 * j).norm();
+    const double part = sigma * best_share;
+    if (best == 0) {
+      words.push_back(
+          "sensor rotation about " + Direction(u.head<3>()) +
+          " in {B} is weakly determined: 1-sigma " + Number(part / kLeverArmMm * kRadToDeg) +
+          " deg (the located TCPs lie within " +
+          Number(Spread(observability, std::vector<bool>(observability.points.size(), true))) +
+          " mm of their centre in {S}; TCP positions farther apart determine it better)");
+    } else if (best == 1) {
+      words.push_back("sensor position along " + Direction(u.segment<3>(3)) +
+                      " in {B} is weakly determined: 1-sigma " + Number(part) + " mm");
+    } else {
+      const int j = best - 2;
+      words.push_back("tool " + session.tools[tools[j]].name + ": offset along " +
+                      Direction(u.segment<3>(6 + 3 * j)) +
+                      " in {F} is weakly determined: 1-sigma " + Number(part) + " mm");
+    }
+  }
+  return words;
 }
 
 }  // namespace beamcal

@@ -162,6 +162,62 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
   const double inverse_sigma_;
 };
 
+// BeamEdgeError with the edge lag: a beam signal that arrives late (latency
+// x scan speed = lag, mm along the scan) is latched further along the
+// motion. A blocking edge then lands inside the ball, so the true edge lies
+// outward of it and BeamEdgeError's residual is -lag / sigma_edge; a
+// clearing edge lands outside, +lag / sigma_edge. The model adds the lag
+// back with that sign. Scans in both directions separate the lag from the
+// TCP (it splits each pair of opposite edges, where a TCP shift moves both);
+// so do one-way scans along x and y of beams that cross at an angle (no TCP
+// shift moves the x scans' edges along x and the y scans' along y alike).
+// The estimator estimates it only where the data determine it. Edges of no
+// linear scan (unknown axis, theta) carry no lag term.
+//
+// Parameters: those of BeamEdgeError, then the lag (1, mm). The lag enters
+// linearly: dr/dlag = +-1 / sigma_edge, a constant.
+class BeamEdgeLagError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1, 1> {
+ public:
+  BeamEdgeLagError(const Eigen::Quaterniond& flange_rotation,
+                   const Eigen::Vector3d& flange_position, const SensorAxes& axes, double beam_deg,
+                   double half_width, ScanAxis scan, bool blocked, double sigma_edge)
+      : edge_(flange_rotation, flange_position, axes, beam_deg, half_width, scan, sigma_edge),
+        lag_rate_(scan == ScanAxis::kX || scan == ScanAxis::kY || scan == ScanAxis::kZ
+                      ? (blocked ? 1.0 : -1.0) / sigma_edge
+                      : 0.0) {}
+
+  template <typename T>
+  bool operator()(const T* const sensor_rotation_ptr, const T* const sensor_position_ptr,
+                  const T* const tcp_in_flange_ptr, const T* const radius_ptr,
+                  const T* const lag_ptr, T* residual_ptr) const {
+    if (!edge_(sensor_rotation_ptr, sensor_position_ptr, tcp_in_flange_ptr, radius_ptr,
+               residual_ptr))
+      return false;
+    residual_ptr[0] += T(lag_rate_) * lag_ptr[0];
+    return true;
+  }
+
+  bool Evaluate(const double* const* parameters, double* residuals,
+                double** jacobians) const override;
+
+  // The analytic cost function, and the autodiff one (the reference).
+  static ceres::CostFunction* Create(const Eigen::Quaterniond& flange_rotation,
+                                     const Eigen::Vector3d& flange_position, const SensorAxes& axes,
+                                     double beam_deg, double half_width, ScanAxis scan,
+                                     bool blocked, double sigma_edge);
+  static ceres::CostFunction* CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
+                                             const Eigen::Vector3d& flange_position,
+                                             const SensorAxes& axes, double beam_deg,
+                                             double half_width, ScanAxis scan, bool blocked,
+                                             double sigma_edge);
+
+  EIGEN_MAKE_ALIGNED_OPERATOR_NEW
+
+ private:
+  const BeamEdgeError edge_;
+  const double lag_rate_;  // d residual / d lag: +-1 / sigma_edge, 0 without a linear scan.
+};
+
 }  // namespace beamcal
 
 #endif  // BEAMCAL_RESIDUALS_EDGE_ERROR_H_

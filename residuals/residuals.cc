@@ -147,6 +147,35 @@ bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
   return true;
 }
 
+bool BeamEdgeLagError::Evaluate(const double* const* parameters, double* residuals,
+                                double** jacobians) const {
+  // BeamEdgeError reads its four blocks and writes their four Jacobians.
+  if (!edge_.Evaluate(parameters, residuals, jacobians)) return false;
+  residuals[0] += lag_rate_ * parameters[4][0];
+  if (jacobians && jacobians[4]) jacobians[4][0] = lag_rate_;
+  return true;
+}
+
+ceres::CostFunction* BeamEdgeLagError::Create(const Eigen::Quaterniond& flange_rotation,
+                                              const Eigen::Vector3d& flange_position,
+                                              const SensorAxes& axes, double beam_deg,
+                                              double half_width, ScanAxis scan, bool blocked,
+                                              double sigma_edge) {
+  return new BeamEdgeLagError(flange_rotation, flange_position, axes, beam_deg, half_width, scan,
+                              blocked, sigma_edge);
+}
+
+ceres::CostFunction* BeamEdgeLagError::CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
+                                                      const Eigen::Vector3d& flange_position,
+                                                      const SensorAxes& axes, double beam_deg,
+                                                      double half_width, ScanAxis scan,
+                                                      bool blocked, double sigma_edge) {
+  return new ceres::AutoDiffCostFunction<AutoDiffReference<BeamEdgeLagError>, 1, 4, 3, 3, 1, 1>(
+      new AutoDiffReference<BeamEdgeLagError>(new BeamEdgeLagError(flange_rotation, flange_position,
+                                                                   axes, beam_deg, half_width, scan,
+                                                                   blocked, sigma_edge)));
+}
+
 ceres::CostFunction* SensorHeightPriorError::Create(double value, double sigma) {
   return new ceres::AutoDiffCostFunction<SensorHeightPriorError, 1, 3>(
       new SensorHeightPriorError(value, sigma));

@@ -316,11 +316,16 @@ TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
     ASSERT_TRUE(run.ok()) << run.status().message();
     ASSERT_TRUE(run->procedure.status.ok()) << run->procedure.status.message();
     const Session& session = run->trial.session;
-    EstimateOptions linear;
-    linear.method = Method::kLinear;
-    const StatusOr<CalibrationResult> l = beamcal::Estimate(session, linear);
+    // The linear start itself (the linear method refuses it as an answer:
+    // its residuals are hundreds of sigmas, issue 12).
+    JointEstimatorOptions linear;
+    linear.initialization = Initialization::kLinear;
+    std::string how;
+    const StatusOr<CalibrationParameters> l = InitialEstimate(session, linear, &how);
     ASSERT_TRUE(l.ok()) << l.status().message();
-    EXPECT_GT(l->truth_error->sensor_rot_deg, 5.0)
+    EXPECT_GT(
+        RotationErrorDeg(l->base_from_sensor.rotation, session.truth->base_from_sensor.rotation),
+        5.0)
         << "seed " << seed << ": the start is no longer far";
 
     EstimateOptions edges;

@@ -136,7 +136,9 @@ TEST(JointEstimatorTest, CovarianceAndPseudoInverseMatchCeresCovarianceAtFullRan
   const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
   ASSERT_TRUE(information.ok()) << information.status().message();
   const Eigen::MatrixXd& info = *information;
-  Observability full = AnalyzeObservability(info, problem, session, TruthParameters(s));
+  const StatusOr<Observability> analyzed = AnalyzeObservability(problem, session);
+  ASSERT_TRUE(analyzed.ok()) << analyzed.status().message();
+  Observability full = *analyzed;
   ASSERT_TRUE(full.complete());
   const Eigen::MatrixXd reference = CeresCovariance(&problem);
   const StatusOr<Eigen::MatrixXd> covariance = ParameterCovariance(problem, info, full);

@@ -146,15 +146,22 @@ TEST(LinearInitializerTest, DegenerateInputs) {
                   rotated(Eigen::Vector3d::UnitX(), 0.2, start_tcp + Eigen::Vector3d(5, 0, 0))});
   EXPECT_EQ(LinearInitialize(two, LocatedPoints(two)).status().code(), StatusCode::kUnobservable);
 
-  // A pivot: every TCP at one point of the sensor.
+  // A pivot: every TCP at one point of the sensor. The rotation is not
+  // determined (the identity stands in), but the tool offset and the pivot
+  // point p + R m in {B} are, exactly from noise-free data.
   std::vector<Pose> pivot;
   for (int j = 0; j < 6; ++j)
     pivot.push_back(rotated(Eigen::Vector3d(1, j, 2).normalized(), 0.1 * j, start_tcp));
   const Session p = session_of(pivot);
   const StatusOr<LinearEstimate> on_a_point = LinearInitialize(p, LocatedPoints(p));
-  EXPECT_EQ(on_a_point.status().code(), StatusCode::kUnobservable);
-  EXPECT_NE(on_a_point.status().message().find("one line"), std::string::npos)
-      << on_a_point.status().message();
+  ASSERT_TRUE(on_a_point.ok()) << on_a_point.status().message();
+  const Pose& sensor = on_a_point->parameters.base_from_sensor;
+  const Eigen::Vector3d pivot_in_base =
+      paper.base_from_sensor.translation + paper.base_from_sensor.RotationMatrix() * start_tcp;
+  EXPECT_LT((sensor.translation + sensor.RotationMatrix() * start_tcp - pivot_in_base).norm(),
+            kExactMm);
+  EXPECT_LT((on_a_point->parameters.tcp_in_flange[0] - paper.tools[0].tcp_in_flange).norm(),
+            kExactMm);
 
   // Pure translations: t and p_S inseparable, the solution is not determined.
   std::vector<Pose> translations;

@@ -83,8 +83,8 @@ TEST(OptionCheckTest, EachStructNamesItsFailingField) {
   ExpectRefused(linear.Check(), "LinearInitializerOptions.rank_tolerance: 0 is not > 0");
 
   ObservabilityOptions observability;
-  observability.max_sigma_mm = -2.0;
-  ExpectRefused(observability.Check(), "ObservabilityOptions.max_sigma_mm: -2 is not > 0");
+  observability.weak_sigma_mm = -2.0;
+  ExpectRefused(observability.Check(), "ObservabilityOptions.weak_sigma_mm: -2 is not > 0");
 
   MotionOptions motions;
   motions.same_axis_deg = 0.0;

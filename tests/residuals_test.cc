@@ -236,6 +236,17 @@ TEST_F(GradientCheckTest, AllFunctorsAtRandomPoses) {
         std::unique_ptr<ceres::CostFunction> edge_autodiff(BeamEdgeError::CreateAutoDiff(
             flange, flange_position, axes, beam_deg, 0.0, scan, 0.01));
         ExpectSameAsAutoDiff(*edge, *edge_autodiff, {x.q, x.p, x.t, x.r});
+        // With the edge lag (a lag of a few sigma_edge), either transition.
+        double lag[1] = {0.03};
+        for (bool blocked : {true, false}) {
+          std::unique_ptr<ceres::CostFunction> lagged(BeamEdgeLagError::Create(
+              flange, flange_position, axes, beam_deg, 0.0, scan, blocked, 0.01));
+          Check(lagged.get(), {&quaternion_, nullptr, nullptr, nullptr, nullptr},
+                {x.q, x.p, x.t, x.r, lag});
+          std::unique_ptr<ceres::CostFunction> lagged_autodiff(BeamEdgeLagError::CreateAutoDiff(
+              flange, flange_position, axes, beam_deg, 0.0, scan, blocked, 0.01));
+          ExpectSameAsAutoDiff(*lagged, *lagged_autodiff, {x.q, x.p, x.t, x.r, lag});
+        }
       }
     }
   }

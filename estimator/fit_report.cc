@@ -1,0 +1,190 @@
+#include "estimator/fit_report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+
+namespace beamcal {
+namespace {
+
+std::string Format(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
+std::string Vector(const Eigen::Vector3d& v) {
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", v.x(), v.y(), v.z());
+  return buf;
+}
+
+// `options` without drops, loss or gauge prior: every measurement, plainly.
+ProblemOptions Plain(const ProblemOptions& options) {
+  ProblemOptions plain = options;
+  plain.loss = LossType::kNone;
+  plain.drop_point.clear();
+  plain.drop_edge.clear();
+  plain.tangent_prior_directions.resize(0, 0);
+  plain.tangent_prior_anchor.reset();
+  return plain;
+}
+
+struct Refit {
+  CalibrationParameters parameters;
+  double rms_sigma = 0.0;
+};
+
+// A plain least-squares fit of `session` from `start`; nullopt if it fails.
+std::optional<Refit> FitAgain(const Session& session, const CalibrationParameters& start,
+                              const ProblemOptions& options, const ceres::Solver::Options& solver) {
+  ProblemOptions plain = options;
+  plain.loss = LossType::kNone;
+  plain.tangent_prior_directions.resize(0, 0);
+  plain.tangent_prior_anchor.reset();
+  CalibrationProblem problem(session, start, plain);
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &problem.problem(), &summary);
+  if (summary.termination_type == ceres::FAILURE) return std::nullopt;
+  Refit fit;
+  fit.parameters = problem.Parameters();
+  if (!fit.parameters.AllFinite()) return std::nullopt;
+  fit.rms_sigma = WhitenedRms(&problem, problem.num_tangent());
+  return fit;
+}
+
+bool HasObservations(const Session& session, const std::string& tool) {
+  return std::any_of(session.observations.begin(), session.observations.end(),
+                     [&](const Observation& o) { return o.tool == tool; });
+}
+
+}  // namespace
+
+std::vector<ObservationResidual> ObservationResiduals(const Session& session,
+                                                      const CalibrationParameters& parameters,
+                                                      const ProblemOptions& options,
+                                                      const std::vector<int>& outliers) {
+  CalibrationProblem problem(session, parameters, Plain(options));
+  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  std::vector<ObservationResidual> out(session.observations.size());
+  std::vector<double> squared(session.observations.size(), 0.0);
+  for (size_t b = 0; b < problem.blocks().size(); ++b) {
+    const CalibrationProblem::Block& block = problem.blocks()[b];
+    if (block.prior) continue;
+    squared[block.observation] += residuals[b].squaredNorm();
+    if (block.edge >= 0)
+      out[block.observation].edges_mm.push_back(residuals[b](0) * block.sigma_mm);
+  }
+  const Pose sensor_from_base = parameters.base_from_sensor.Inverse();
+  for (size_t i = 0; i < out.size(); ++i) {
+    const Observation& o = session.observations[i];
+    out[i].id = o.id;
+    out[i].whitened = std::sqrt(squared[i]);
+    if (o.tcp_in_sensor) {
+      const int k = static_cast<int>(session.FindTool(o.tool) - session.tools.data());
+      out[i].tcp_mm =
+          *o.tcp_in_sensor - sensor_from_base * (o.base_from_flange * parameters.tcp_in_flange[k]);
+    }
+  }
+  for (int i : outliers) out[i].outlier = true;
+  return out;
+}
+
+bool SessionGivesNoise(const Session& session, MeasurementKind measurements) {
+  const std::vector<bool> edges = UsesEdges(session, measurements);
+  const bool any_edges = std::find(edges.begin(), edges.end(), true) != edges.end();
+  const bool any_points = std::find(edges.begin(), edges.end(), false) != edges.end();
+  return (!any_points || session.sensor.TcpSigma()) && (!any_edges || session.sensor.sigma_edge);
+}
+
+double WhitenedRms(CalibrationProblem* problem, int num_parameters) {
+  const std::vector<Eigen::VectorXd> residuals = problem->BlockResiduals();
+  double sum = 0.0;
+  int count = 0;
+  for (const Eigen::VectorXd& r : residuals) {
+    sum += r.squaredNorm();
+    count += static_cast<int>(r.size());
+  }
+  return std::sqrt(sum / std::max(1, count - num_parameters));
+}
+
+Status MisfitStatus(const std::string& what, const Session& session,
+                    const CalibrationParameters& parameters, const ProblemOptions& options,
+                    const ceres::Solver::Options& solver, double rms_sigma, double max_rms_sigma) {
+  const std::string misfit = what + ": the solution does not fit the data: residual RMS is " +
+                             Format("%.3g", rms_sigma) + " sigma";
+  // The estimate itself: the same data fit from it (an algebraic method's
+  // answer can be off where the data are fine).
+  if (const auto fit = FitAgain(session, parameters, options, solver);
+      fit && fit->rms_sigma <= max_rms_sigma)
+    return Status::NotConverged(misfit + ": the estimate is off, not the data (a least-squares " +
+                                "fit of the same data from it leaves " +
+                                Format("%.3g", fit->rms_sigma) + " sigma): use method joint");
+  // A prior the measurements alone put elsewhere.
+  if (const auto& prior = session.priors.sensor_height) {
+    Session without = session;
+    without.priors.sensor_height.reset();
+    if (const auto fit = FitAgain(without, parameters, options, solver);
+        fit && fit->rms_sigma <= max_rms_sigma) {
+      const double z = fit->parameters.base_from_sensor.translation.z();
+      return Status::NotConverged(
+          misfit +
+          ": the sensor_height prior does not fit (the measurements alone put the sensor " +
+          "at z = " + Format("%.3f", z) + " mm, " + Format("%.3f", z - prior->value) + " mm or " +
+          Format("%.1f", std::abs(z - prior->value) / prior->sigma) + " sigma from the prior's " +
+          Format("%.3f", prior->value) + " mm): check priors.sensor_height");
+    }
+  }
+  // A reference tool whose given offset the rest of the data contradict.
+  for (size_t k = 0; k < session.tools.size(); ++k) {
+    const Tool& tool = session.tools[k];
+    if (!tool.offset || !HasObservations(session, tool.name)) continue;
+    Session freed = session;
+    freed.tools[k].offset.reset();
+    if (const auto fit = FitAgain(freed, parameters, options, solver);
+        fit && fit->rms_sigma <= max_rms_sigma) {
+      const Eigen::Vector3d& found = fit->parameters.tcp_in_flange[k];
+      return Status::NotConverged(misfit + ": the reference tool " + tool.name +
+                                  " does not fit (the data put its offset at " + Vector(found) +
+                                  " mm in {F}, " + Format("%.3f", (found - *tool.offset).norm()) +
+                                  " mm from the given " + Vector(*tool.offset) + "): check tools." +
+                                  tool.name + ".offset");
+    }
+  }
+  // Otherwise: the noise the residuals imply against the declared one.
+  const std::vector<bool> edges = UsesEdges(session, options.measurements);
+  std::vector<std::string> levels;
+  auto level = [&](const char* name, double sigma) {
+    levels.push_back("about " + Format("%.3g", sigma * rms_sigma) +
+                     " mm where the session declares " + name + " " + Format("%.3g", sigma) +
+                     " mm");
+  };
+  const auto tcp_sigma = session.sensor.TcpSigma();
+  if (tcp_sigma && std::find(edges.begin(), edges.end(), false) != edges.end())
+    level("sigma_tcp", tcp_sigma->maxCoeff());
+  if (session.sensor.sigma_edge && std::find(edges.begin(), edges.end(), true) != edges.end())
+    level("sigma_edge", *session.sensor.sigma_edge);
+  std::string implied;
+  for (size_t i = 0; i < levels.size(); ++i) implied += (i ? ", and " : "") + levels[i];
+  return Status::NotConverged(
+      misfit + ": the residuals imply noise of " + implied +
+      "; if that is the sensor's noise, declare it; otherwise the solution is a wrong local "
+      "minimum or the data hold a mistake (units, conventions, a moved sensor or tool)");
+}
+
+void AddSessionWarnings(const Session& session, MeasurementKind measurements,
+                        double residual_rms_mm, CalibrationResult* result) {
+  for (const std::string& w : session.warnings) result->warnings.push_back(w);
+  for (const Tool& tool : session.tools)
+    if (!HasObservations(session, tool.name))
+      result->warnings.push_back("tool " + tool.name +
+                                 " is declared but has no observations: it is not estimated");
+  if (!SessionGivesNoise(session, measurements))
+    result->warnings.push_back(
+        "the session gives no noise level (sensor.sigma_tcp, sensor.sigma_edge): estimated from "
+        "the residuals as " +
+        Format("%.3g", residual_rms_mm) + " mm, so the fit cannot be checked against it");
+}
+
+}  // namespace beamcal
