@@ -6,25 +6,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 
 #include "core/geometry.h"
 #include "core/option_check.h"
+#include "core/text.h"
 #include "glog/logging.h"
 
 namespace beamcal {
 namespace {
-
-std::string Format(const char* format, double a) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, a);
-  return buf;
-}
-
-std::string Vec3String(const Eigen::Vector3d& v) {
-  return "(" + Format("%.3f", v.x()) + ", " + Format("%.3f", v.y()) + ", " + Format("%.3f", v.z()) +
-         ")";
-}
 
 std::string Quoted(const std::string& s) { return "'" + s + "'"; }
 
@@ -160,10 +149,10 @@ StatusOr<RotationStage> EstimateSensorRotation(const Session& session, const Mot
         "sensor rotation (paper III-A, III-B): needs two pure flange "
         "translations (same flange orientation, TCP located before and "
         "after) at least " +
-        Format("%.1f", options.min_translation_angle_deg) + " deg from parallel; found " +
+        FormatNumber("%.1f", options.min_translation_angle_deg) + " deg from parallel; found " +
         std::to_string(located.size()) +
         (located.size() >= 2
-             ? " (largest angle " + Format("%.2f", stage.max_translation_angle_deg) + " deg)"
+             ? " (largest angle " + FormatNumber("%.2f", stage.max_translation_angle_deg) + " deg)"
              : std::string()) +
         ": add a move in the yz- or xz-plane of {B} and one along x_B or y_B");
   }
@@ -229,10 +218,10 @@ StatusOr<ArcStage> EstimateArc(const Session& session, const ToolMotions& motion
   CHECK_GE(arc_index, 0);
   CHECK_LT(arc_index, static_cast<int>(motions.arcs.size()));
   const Arc& arc = motions.arcs[arc_index];
-  const std::string where = "arc at flange position " + Vec3String(arc.flange_position);
+  const std::string where = "arc at flange position " + FormatPoint(arc.flange_position);
   if (!arc.vertical)
     return Status::Unobservable(where + " is not about a vertical axis (axis " +
-                                Vec3String(arc.axis_in_base) + ")");
+                                FormatPoint(arc.axis_in_base) + ")");
 
   ArcStage stage;
   stage.arc = arc_index;
@@ -349,7 +338,7 @@ std::optional<HeightStage> HeightFromReferenceTools(const Session& session,
   h.description = "reference tool";
   for (const std::string& n : names) h.description += " " + Quoted(n);
   h.description += " (" + std::to_string(count) + " located TCPs): p_S,z " +
-                   Format("%.3f", h.sensor_height_mm) + " mm";
+                   FormatNumber("%.3f", h.sensor_height_mm) + " mm";
   return h;
 }
 
@@ -409,7 +398,7 @@ StatusOr<HeightStage> EstimateSensorHeight(const Session& session,
       HeightStage h;
       h.source = HeightSource::kPrior;
       h.sensor_height_mm = session.priors.sensor_height->value;
-      h.description = "sensor_height prior " + Format("%.3f", h.sensor_height_mm) + " mm";
+      h.description = "sensor_height prior " + FormatNumber("%.3f", h.sensor_height_mm) + " mm";
       return h;
     }
     if (!any)
@@ -430,8 +419,8 @@ StatusOr<HeightStage> EstimateSensorHeight(const Session& session,
     const std::optional<ReorientationHeight> r = HeightFromReorientation(tool);
     if (!r) continue;
     if (r->tilt_deg < options.min_reorientation_tilt_deg) {
-      tilts += "; tool " + Quoted(tool.tool) + " is tilted only " + Format("%.2f", r->tilt_deg) +
-               " deg between its arc families";
+      tilts += "; tool " + Quoted(tool.tool) + " is tilted only " +
+               FormatNumber("%.2f", r->tilt_deg) + " deg between its arc families";
       continue;
     }
     HeightStage h;
@@ -440,8 +429,8 @@ StatusOr<HeightStage> EstimateSensorHeight(const Session& session,
     h.description = "reorientation of tool " + Quoted(tool.tool) + " between the arcs from " +
                     Quoted(session.observations[r->from_observation].id) + " and " +
                     Quoted(session.observations[r->to_observation].id) + ", tilt " +
-                    Format("%.2f", r->tilt_deg) + " deg: p_S,z " +
-                    Format("%.3f", h.sensor_height_mm) + " mm";
+                    FormatNumber("%.2f", r->tilt_deg) + " deg: p_S,z " +
+                    FormatNumber("%.3f", h.sensor_height_mm) + " mm";
     return h;
   }
   return Status::Unobservable(
@@ -449,7 +438,7 @@ StatusOr<HeightStage> EstimateSensorHeight(const Session& session,
       "the tool's z from the sensor height; add a sensor_height prior, "
       "locate a reference tool of known offset, or reorient the tool "
       "(tilt >= " +
-      Format("%.1f", options.min_reorientation_tilt_deg) +
+      FormatNumber("%.1f", options.min_reorientation_tilt_deg) +
       " deg, e.g. to hang vertical) and locate it on a second arc about z_B" + tilts);
 }
 
@@ -497,11 +486,11 @@ StatusOr<CalibrationResult> EstimateClosedForm(const Session& session,
     result.notes.emplace_back(
         t.tool + ".arcs",
         t.arcs.size() == 1
-            ? "one arc of " + Format("%.1f", after.span_deg) + " deg (" +
+            ? "one arc of " + FormatNumber("%.1f", after.span_deg) + " deg (" +
                   std::to_string(after.observations.size()) + " points): no iteration"
-            : "first arc " + Format("%.1f", before.span_deg) + " deg (" +
+            : "first arc " + FormatNumber("%.1f", before.span_deg) + " deg (" +
                   std::to_string(before.observations.size()) + " points), offset from arc " +
-                  Format("%.1f", after.span_deg) + " deg (" +
+                  FormatNumber("%.1f", after.span_deg) + " deg (" +
                   std::to_string(after.observations.size()) + " points)");
   }
   for (const Tool& tool : session.tools)
@@ -553,12 +542,12 @@ StatusOr<CalibrationResult> EstimateClosedForm(const Session& session,
   result.notes.emplace_back(
       "rotation", "Kabsch on " + std::to_string(stages.rotation.translations) +
                       " pure translations (largest angle " +
-                      Format("%.1f", stages.rotation.max_translation_angle_deg) + " deg)");
+                      FormatNumber("%.1f", stages.rotation.max_translation_angle_deg) + " deg)");
   if (const auto& p = stages.rotation.paper_formulas) {
     result.notes.emplace_back(
         "paper_formulas_deg",
-        "alpha " + Format("%.4f", p->alpha_deg) + ", beta " + Format("%.4f", p->beta_deg) +
-            ", gamma " + Format("%.4f", p->gamma_deg) +
+        "alpha " + FormatNumber("%.4f", p->alpha_deg) + ", beta " +
+            FormatNumber("%.4f", p->beta_deg) + ", gamma " + FormatNumber("%.4f", p->gamma_deg) +
             " (equations 1, 2, 6 as printed; not the z-x-z angles, not used)");
   }
   result.notes.emplace_back("height_source", HeightSourceName(stages.height.source));

@@ -2,23 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <optional>
+
+#include "core/text.h"
 
 namespace beamcal {
 namespace {
-
-std::string Format(const char* format, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, v);
-  return buf;
-}
-
-std::string Vector(const Eigen::Vector3d& v) {
-  char buf[128];
-  std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", v.x(), v.y(), v.z());
-  return buf;
-}
 
 // `options` without drops, loss or gauge prior: every measurement, plainly.
 ProblemOptions Plain(const ProblemOptions& options) {
@@ -113,14 +102,14 @@ Status MisfitStatus(const std::string& what, const Session& session,
                     const CalibrationParameters& parameters, const ProblemOptions& options,
                     const ceres::Solver::Options& solver, double rms_sigma, double max_rms_sigma) {
   const std::string misfit = what + ": the solution does not fit the data: residual RMS is " +
-                             Format("%.3g", rms_sigma) + " sigma";
+                             FormatNumber("%.3g", rms_sigma) + " sigma";
   // The estimate itself: the same data fit from it (an algebraic method's
   // answer can be off where the data are fine).
   if (const auto fit = FitAgain(session, parameters, options, solver);
       fit && fit->rms_sigma <= max_rms_sigma)
     return Status::NotConverged(misfit + ": the estimate is off, not the data (a least-squares " +
                                 "fit of the same data from it leaves " +
-                                Format("%.3g", fit->rms_sigma) + " sigma): use method joint");
+                                FormatNumber("%.3g", fit->rms_sigma) + " sigma): use method joint");
   // A prior the measurements alone put elsewhere.
   if (const auto& prior = session.priors.sensor_height) {
     Session without = session;
@@ -131,9 +120,10 @@ Status MisfitStatus(const std::string& what, const Session& session,
       return Status::NotConverged(
           misfit +
           ": the sensor_height prior does not fit (the measurements alone put the sensor " +
-          "at z = " + Format("%.3f", z) + " mm, " + Format("%.3f", z - prior->value) + " mm or " +
-          Format("%.1f", std::abs(z - prior->value) / prior->sigma) + " sigma from the prior's " +
-          Format("%.3f", prior->value) + " mm): check priors.sensor_height");
+          "at z = " + FormatNumber("%.3f", z) + " mm, " + FormatNumber("%.3f", z - prior->value) +
+          " mm or " + FormatNumber("%.1f", std::abs(z - prior->value) / prior->sigma) +
+          " sigma from the prior's " + FormatNumber("%.3f", prior->value) +
+          " mm): check priors.sensor_height");
     }
   }
   // A reference tool whose given offset the rest of the data contradict.
@@ -145,19 +135,19 @@ Status MisfitStatus(const std::string& what, const Session& session,
     if (const auto fit = FitAgain(freed, parameters, options, solver);
         fit && fit->rms_sigma <= max_rms_sigma) {
       const Eigen::Vector3d& found = fit->parameters.tcp_in_flange[k];
-      return Status::NotConverged(misfit + ": the reference tool " + tool.name +
-                                  " does not fit (the data put its offset at " + Vector(found) +
-                                  " mm in {F}, " + Format("%.3f", (found - *tool.offset).norm()) +
-                                  " mm from the given " + Vector(*tool.offset) + "): check tools." +
-                                  tool.name + ".offset");
+      return Status::NotConverged(
+          misfit + ": the reference tool " + tool.name +
+          " does not fit (the data put its offset at " + FormatPoint(found) + " mm in {F}, " +
+          FormatNumber("%.3f", (found - *tool.offset).norm()) + " mm from the given " +
+          FormatPoint(*tool.offset) + "): check tools." + tool.name + ".offset");
     }
   }
   // Otherwise: the noise the residuals imply against the declared one.
   const std::vector<bool> edges = UsesEdges(session, options.measurements);
   std::vector<std::string> levels;
   auto level = [&](const char* name, double sigma) {
-    levels.push_back("about " + Format("%.3g", sigma * rms_sigma) +
-                     " mm where the session declares " + name + " " + Format("%.3g", sigma) +
+    levels.push_back("about " + FormatNumber("%.3g", sigma * rms_sigma) +
+                     " mm where the session declares " + name + " " + FormatNumber("%.3g", sigma) +
                      " mm");
   };
   const auto tcp_sigma = session.sensor.TcpSigma();
@@ -184,7 +174,7 @@ void AddSessionWarnings(const Session& session, MeasurementKind measurements,
     result->warnings.push_back(
         "the session gives no noise level (sensor.sigma_tcp, sensor.sigma_edge): estimated from "
         "the residuals as " +
-        Format("%.3g", residual_rms_mm) + " mm, so the fit cannot be checked against it");
+        FormatNumber("%.3g", residual_rms_mm) + " mm, so the fit cannot be checked against it");
 }
 
 }  // namespace beamcal

@@ -4,8 +4,8 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
+#include "core/text.h"
 #include "estimator/edge_points.h"
 #include "estimator/motion_analysis.h"
 #include "glog/logging.h"
@@ -28,22 +28,10 @@ std::string Direction(const Eigen::Vector3d& v) {
     }
   for (int i = 0; i < 3; ++i)
     if (std::abs(u(i)) < 5e-4) u(i) = 0.0;  // No "-0.000".
-  char buf[96];
-  std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", u.x(), u.y(), u.z());
-  return buf;
+  return FormatPoint(u);
 }
 
-std::string Point(const Eigen::Vector3d& p) {
-  char buf[128];
-  std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", p.x(), p.y(), p.z());
-  return buf;
-}
-
-std::string Number(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.3g", v);
-  return buf;
-}
+std::string Number(double v) { return FormatNumber("%.3g", v); }
 
 bool IsVertical(const Eigen::Vector3d& v) {
   return std::abs(v.normalized().z()) > std::cos(1.0 * kDegToRad);
@@ -107,12 +95,12 @@ std::string DescribeRotation(const Eigen::MatrixXd& rotations, const Observabili
   if (num_rot == 3 || spread == 0.0) {
     std::string text = "sensor rotation" + about +
                        " is undetermined: the TCP was always located at one point of the sensor " +
-                       Point(obs.centroid) + " in {S} (pivot-like";
+                       FormatPoint(obs.centroid) + " in {S} (pivot-like";
     if (spread > 0.0) text += ", within " + Number(spread) + " mm";
     text += "); translate the flange so the TCP visits other sensor positions in two directions";
     if (obs.centroid.norm() > 0.0)
       text += "; until then the sensor position is known only through that point, at " +
-              Point(x.base_from_sensor.translation + r * obs.centroid) + " in {B}";
+              FormatPoint(x.base_from_sensor.translation + r * obs.centroid) + " in {B}";
     return text;
   }
   const Eigen::Vector3d axis_s = r.transpose() * axis_b;
