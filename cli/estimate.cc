@@ -127,9 +127,7 @@ Outcome EstimateFile(const std::string& path, const EstimateOptions& options) {
     outcome.status = provenance.status();
     return outcome;
   }
-  result->provenance = *provenance;
-  result->warnings.insert(result->warnings.begin(), session->warnings.begin(),
-                          session->warnings.end());
+  result->provenance = *provenance;  // The estimator put the reader's warnings in the result.
   outcome.result = std::move(*result);
   return outcome;
 }
@@ -194,8 +192,10 @@ int RunEstimate() {
   std::ostream& summary_out = IsStdout(FLAGS_out) ? std::cerr : std::cout;
   for (size_t i = 0; i < outcomes.size(); ++i) {
     const Outcome& o = outcomes[i];
-    for (const std::string& w : o.reader_warnings) std::cerr << "beamcal: warning: " << w << "\n";
     if (!o.result) {
+      // Without a result (whose summary lists them), the reader's warnings
+      // may explain the failure.
+      for (const std::string& w : o.reader_warnings) std::cerr << "beamcal: warning: " << w << "\n";
       const int code = Fail(o.status);
       if (exit_code == 0) exit_code = code;
       continue;

@@ -1,5 +1,6 @@
 #include "cli/summary.h"
 
+#include <map>
 #include <sstream>
 
 #include "cli/format_util.h"
@@ -65,10 +66,12 @@ std::string ResultSummary(const std::string& name, const CalibrationResult& r) {
   const std::string rot_sigma = Sigmas(r.sensor_rot_sigma_deg, 5, "deg");
   if (!rot_sigma.empty())
     out << "  sensor rotation 1-sigma about x, y, z of {B}" << rot_sigma.substr(3) << "\n";
+  std::map<std::string, bool> tool_known;  // Every component of the offset.
   for (const ToolResult& t : r.tools) {
     bool known[3];
     for (int i = 0; i < 3; ++i)
       known[i] = t.reference || Determined(r, t.name + "." + kAxes[i], -1);
+    tool_known[t.name] = known[0] && known[1] && known[2];
     out << "  tool " << t.name << (t.reference ? " (reference)" : "") << " offset in {F} "
         << Values(t.offset, known, 4, "mm") << (t.reference ? "" : Sigmas(t.sigma, 4, "mm"))
         << "\n";
@@ -83,11 +86,17 @@ std::string ResultSummary(const std::string& name, const CalibrationResult& r) {
   for (const auto& u : r.unobservable) out << "  unobservable: " << u << "\n";
   for (const auto& w : r.warnings) out << "  warning: " << w << "\n";
   if (r.truth_error) {
+    // An undetermined value is where the gauge held it, not an estimate:
+    // its error says nothing.
+    auto error = [](bool known, double value, int digits, const char* unit) {
+      return known ? Fixed(value, digits) + " " + unit : std::string("undetermined");
+    };
     out << "  truth error:";
     for (const auto& [tool, d] : r.truth_error->tool_offset_mm)
-      out << " tool " << tool << " " << Fixed(d.norm(), 4) << " mm,";
-    out << " sensor p " << Fixed(r.truth_error->sensor_p_mm, 4) << " mm, rot "
-        << Fixed(r.truth_error->sensor_rot_deg, 5) << " deg\n";
+      out << " tool " << tool << " " << error(tool_known[tool], d.norm(), 4, "mm") << ",";
+    out << " sensor p "
+        << error(p_known[0] && p_known[1] && p_known[2], r.truth_error->sensor_p_mm, 4, "mm")
+        << ", rot " << error(rotation_known, r.truth_error->sensor_rot_deg, 5, "deg") << "\n";
   }
   return out.str();
 }

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/text.h"
+#include "estimator/chi_square.h"
 #include "estimator/closed_form.h"
 #include "estimator/covariance.h"
 #include "estimator/fit_report.h"
@@ -67,6 +69,60 @@ void FindOutliers(const Session& session, const CalibrationProblem& problem, dou
 bool IsOutlier(const JointState& state, size_t i) {
   return state.drop_point[i] || std::any_of(state.drop_edge[i].begin(), state.drop_edge[i].end(),
                                             [](bool b) { return b; });
+}
+
+// Outliers that are the model's fault rather than the measurements', with
+// the session's noise given: every observation of one tool left out (that
+// tool's offset, usually a reference tool's, is what does not fit), or
+// good measurements pushed out by a declared sigma that is too small: the
+// robust scale of all whitened residuals, outliers included, more than 5 of
+// its standard errors (1.17 / sqrt(n) for n normal components) above 1;
+// gross errors among good measurements barely move it (10% of them: 1.13);
+// or the measurements left in fitting worse than the declared noise allows
+// (their chi-square, which leaving out the largest only lowers, beyond its
+// 1 - `probability` quantile). The words, "" for none; `scale` gets the
+// implied noise in declared sigmas and `max_scale` its limit (the fit a
+// cause must reach, in MisfitStatus).
+std::string OutliersOfTheModel(const Session& session, const CalibrationProblem& problem,
+                               const JointState& state, double probability, double* scale,
+                               double* max_scale) {
+  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  std::vector<double> components;
+  for (size_t b = 0; b < problem.blocks().size(); ++b)
+    if (!problem.blocks()[b].prior)
+      for (int i = 0; i < residuals[b].size(); ++i) components.push_back(residuals[b](i));
+  *scale = RobustScale(problem.blocks(), residuals,
+                       [](const CalibrationProblem::Block& b) { return !b.prior; });
+  if (components.empty()) return "";
+  *max_scale = 1.0 + 5.0 * 1.17 / std::sqrt(static_cast<double>(components.size()));
+  if (*scale > *max_scale)
+    return "the residuals spread " + FormatNumber("%.3g", *scale) +
+           " times as wide as the declared noise";
+  double inlier_sum = 0.0;
+  int inlier_count = 0;
+  for (size_t b = 0; b < problem.blocks().size(); ++b)
+    if (!problem.blocks()[b].prior && problem.blocks()[b].active) {
+      inlier_sum += residuals[b].squaredNorm();
+      inlier_count += static_cast<int>(residuals[b].size());
+    }
+  const int dof = inlier_count - problem.num_tangent();
+  if (dof > 0 && ChiSquareSurvival(inlier_sum, dof) < probability) {
+    *scale = std::max(*scale, std::sqrt(inlier_sum / dof));
+    *max_scale = std::sqrt(ChiSquareInverseCdf(1.0 - probability, dof) / dof);
+    return "the measurements left in fit " + FormatNumber("%.3g", std::sqrt(inlier_sum / dof)) +
+           " times as wide as the declared noise";
+  }
+  for (const Tool& tool : session.tools) {
+    int count = 0, left_out = 0;
+    for (size_t i = 0; i < session.observations.size(); ++i)
+      if (session.observations[i].tool == tool.name) {
+        ++count;
+        left_out += IsOutlier(state, i);
+      }
+    if (count >= 2 && left_out == count)
+      return "every observation of tool " + tool.name + " is an outlier";
+  }
+  return "";
 }
 
 std::string Join(const std::vector<std::string>& parts, const std::string& sep) {
@@ -264,14 +320,18 @@ Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& o
   if (Status s = Solve(options.solver, &problem, &summary, &state->estimate); !s.ok()) return s;
   state->parameters = problem.Parameters();
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  // Noise-free data leave residuals of round-off (1e-12 mm and less): a
+  // noise level below kNoiseFloorMm would make round-off look like outliers.
+  constexpr double kNoiseFloorMm = 1e-9;
   if (state->any_points && !session.sensor.TcpSigma())
-    state->problem.sigma_tcp = Eigen::Vector3d::Constant(
+    state->problem.sigma_tcp = Eigen::Vector3d::Constant(std::max(
+        kNoiseFloorMm,
         RobustScale(problem.blocks(), residuals,
-                    [](const CalibrationProblem::Block& b) { return !b.prior && b.edge < 0; }));
+                    [](const CalibrationProblem::Block& b) { return !b.prior && b.edge < 0; })));
   if (state->any_edges && !session.sensor.sigma_edge)
-    state->problem.sigma_edge =
-        RobustScale(problem.blocks(), residuals,
-                    [](const CalibrationProblem::Block& b) { return b.edge >= 0; });
+    state->problem.sigma_edge = std::max(
+        kNoiseFloorMm, RobustScale(problem.blocks(), residuals,
+                                   [](const CalibrationProblem::Block& b) { return b.edge >= 0; }));
   return Status::Ok();
 }
 
@@ -311,20 +371,30 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   for (size_t i = 0; i < session.observations.size(); ++i)
     if (IsOutlier(*state, i)) est.outliers.push_back(static_cast<int>(i));
   const size_t used = session.observations.size();
-  if (est.outliers.size() > options.max_outlier_fraction * used) {
-    const std::string refusal =
-        std::to_string(est.outliers.size()) + " of " + std::to_string(used) +
-        " observations do not fit the model (more than the allowed " +
-        std::to_string(static_cast<int>(100 * options.max_outlier_fraction)) +
-        "%): the estimate would be unreliable";
-    // Where the session gives its noise, name the likely cause as the fit
-    // check does (a prior, a reference tool, the noise level).
-    if (!est.sigma_known)
-      return Status::NotConverged(refusal + "; check the tool, the sensor and the robot poses");
-    CalibrationProblem all(session, state->parameters, state->problem);
-    return MisfitStatus(refusal, session, state->parameters, state->problem, options.solver,
-                        WhitenedRms(&all, all.num_tangent()), options.max_whitened_rms);
-  }
+  const bool too_many = est.outliers.size() > options.max_outlier_fraction * used;
+  const std::string refusal = std::to_string(est.outliers.size()) + " of " + std::to_string(used) +
+                              " observations do not fit the model (more than the allowed " +
+                              std::to_string(static_cast<int>(100 * options.max_outlier_fraction)) +
+                              "%): the estimate would be unreliable";
+  if (too_many && !est.sigma_known)
+    return Status::NotConverged(refusal + "; check the tool, the sensor and the robot poses");
+  if (!est.sigma_known || est.outliers.empty()) return Status::Ok();
+  // Where the session gives its noise, name the likely cause as the fit
+  // check does (a prior, a reference tool, the noise level).
+  double scale = 1.0, max_scale = 1.0;
+  const std::string why =
+      OutliersOfTheModel(session, problem, *state, options.outlier_probability, &scale, &max_scale);
+  if (!too_many && why.empty()) return Status::Ok();
+  const std::string what = too_many ? refusal
+                                    : std::to_string(est.outliers.size()) + " of " +
+                                          std::to_string(used) +
+                                          " observations look like outliers, but " + why;
+  if (scale > max_scale)
+    return MisfitStatus(what, session, state->parameters, state->problem, options.solver, scale,
+                        max_scale);
+  CalibrationProblem all(session, state->parameters, state->problem);
+  return MisfitStatus(what, session, state->parameters, state->problem, options.solver,
+                      WhitenedRms(&all, all.num_tangent()), options.max_whitened_rms);
   return Status::Ok();
 }
 
@@ -350,6 +420,32 @@ Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& opti
   return Analyze(session, options, &problem, state);
 }
 
+namespace {
+
+// A prior the fit leaves further from its value than the outlier test
+// allows a measurement: many measurements can hide one bad prior in the
+// residual RMS, so each is tested on its own.
+Status CheckPriors(const Session& session, const JointEstimatorOptions& options,
+                   const CalibrationProblem& problem) {
+  const auto& height = session.priors.sensor_height;
+  if (!height) return Status::Ok();
+  const double limit = std::sqrt(ChiSquareQuantile(1, 1.0 - options.outlier_probability));
+  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  for (size_t b = 0; b < problem.blocks().size(); ++b) {
+    if (!problem.blocks()[b].prior || residuals[b].norm() <= limit) continue;
+    const double z = problem.Parameters().base_from_sensor.translation.z();
+    return Status::NotConverged(
+        std::string(MethodOf(options)) +
+        ": the sensor_height prior does not fit: with it the fit puts the " + "sensor at z = " +
+        FormatNumber("%.3f", z) + " mm, " + FormatNumber("%.1f", residuals[b].norm()) +
+        " sigma from the prior's " + FormatNumber("%.3f", height->value) + " +- " +
+        FormatNumber("%.3g", height->sigma) + " mm: check priors.sensor_height");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status CheckFit(const Session& session, const JointEstimatorOptions& options, JointState* state) {
   const JointEstimate& est = state->estimate;
   if (est.summary.termination_type != ceres::CONVERGENCE &&
@@ -358,6 +454,7 @@ Status CheckFit(const Session& session, const JointEstimatorOptions& options, Jo
                                 std::to_string(est.summary.iterations.size()) +
                                 " iterations: " + est.summary.message);
   }
+  if (Status s = CheckPriors(session, options, *state->fit); !s.ok()) return s;
   if (est.sigma_known && std::sqrt(est.variance_factor) > options.max_whitened_rms)
     return MisfitStatus(MethodOf(options), session, state->parameters, state->InlierOptions(),
                         options.solver, std::sqrt(est.variance_factor), options.max_whitened_rms);

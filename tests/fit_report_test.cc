@@ -69,11 +69,41 @@ TEST(FitReportTest, AWrongHeightPriorIsNamed) {
   Session s = Simulated("paper", PlanKind::kPaper, 6);
   // 1 mm off at sigma 0.01 mm: 100 sigma.
   s.priors.sensor_height = HeightPrior{s.truth->base_from_sensor.translation.z() + 1.0, 0.01};
-  const StatusOr<CalibrationResult> r = EstimateWith(s, Method::kJoint);
-  ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.status().code(), StatusCode::kNotConverged);
-  EXPECT_TRUE(Has(r.status().message(), "the sensor_height prior does not fit"))
-      << r.status().message();
+  // With edges too: their many residuals hide one bad prior in the RMS.
+  for (Method method : {Method::kJoint, Method::kJointEdges}) {
+    const StatusOr<CalibrationResult> r = EstimateWith(s, method);
+    ASSERT_FALSE(r.ok()) << MethodName(method);
+    EXPECT_EQ(r.status().code(), StatusCode::kNotConverged);
+    EXPECT_TRUE(Has(r.status().message(), "the sensor_height prior does not fit"))
+        << r.status().message();
+  }
+}
+
+// Declared twice too small, the robust pass would take good measurements
+// for outliers (each beyond the 1e-3 chi-square gate at the declared sigma:
+// about a quarter of them) and answer. Never: a session either fits without
+// outliers, or is refused naming the implied noise.
+TEST(FitReportTest, DeclaredNoiseTwiceTooSmallIsNotHiddenAsOutliers) {
+  int refused = 0;
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    Session s = Simulated("paper", PlanKind::kPaper, seed);
+    if (s.sensor.sigma_tcp_xyz) *s.sensor.sigma_tcp_xyz /= 2.0;
+    if (s.sensor.sigma_tcp) *s.sensor.sigma_tcp /= 2.0;
+    *s.sensor.sigma_edge /= 2.0;
+    for (Method method : {Method::kJoint, Method::kJointEdges}) {
+      const StatusOr<CalibrationResult> r = EstimateWith(s, method);
+      if (r.ok()) {
+        for (const ObservationResidual& o : r->per_observation)
+          EXPECT_FALSE(o.outlier) << MethodName(method) << " seed " << seed << ": " << o.id;
+        continue;
+      }
+      ++refused;
+      EXPECT_EQ(r.status().code(), StatusCode::kNotConverged);
+      EXPECT_TRUE(Has(r.status().message(), "the residuals imply noise of about"))
+          << r.status().message();
+    }
+  }
+  EXPECT_GT(refused, 0);
 }
 
 TEST(FitReportTest, AWrongReferenceToolIsNamed) {
