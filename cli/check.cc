@@ -4,9 +4,11 @@
 #include <filesystem>
 #include <iostream>
 
+#include "cli/check_flags.h"
 #include "cli/check_report.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
+#include "cli/provenance.h"
 #include "core/session_io.h"
 #include "core/sha256.h"
 #include "estimator/tool_check.h"
@@ -30,7 +32,9 @@ std::string BaseName(const std::string& path) {
   return std::filesystem::path(path).filename().string();
 }
 
-StatusOr<ToolCheckOptions> OptionsFromFlags() {
+}  // namespace
+
+StatusOr<ToolCheckOptions> ToolCheckOptionsFromFlags() {
   if (FLAGS_calibration.empty())
     return Status::InvalidInput("--calibration=RESULT.json is required");
   if (FLAGS_session.empty()) return Status::InvalidInput("--session=CHECK.json is required");
@@ -56,11 +60,13 @@ StatusOr<ToolCheckOptions> OptionsFromFlags() {
   return options;
 }
 
-}  // namespace
-
 int RunCheck() {
-  StatusOr<ToolCheckOptions> options = OptionsFromFlags();
+  StatusOr<ToolCheckOptions> options = ToolCheckOptionsFromFlags();
   if (!options.ok()) return Fail(options.status());
+  return CheckAndReport(*options);
+}
+
+int CheckAndReport(const ToolCheckOptions& options) {
   StatusOr<InputFile> calibration_file = Slurp(FLAGS_calibration);
   if (!calibration_file.ok()) return Fail(calibration_file.status());
   StatusOr<CalibrationResult> calibration = ParseResult(calibration_file->bytes, FLAGS_calibration);
@@ -70,7 +76,7 @@ int RunCheck() {
   StatusOr<Session> session = ParseSession(session_file->bytes, FLAGS_session);
   if (!session.ok()) return Fail(session.status());
 
-  StatusOr<ToolCheckReport> report = CheckTools(*calibration, *session, *options);
+  StatusOr<ToolCheckReport> report = CheckTools(*calibration, *session, options);
   if (!report.ok()) return Fail(report.status());
 
   CheckReportSource source;
@@ -88,8 +94,7 @@ int RunCheck() {
     provenance.session_file = source.session_file;
     provenance.session_sha256 = source.session_sha256;
     provenance.created_utc = source.created_utc;
-    provenance.command = "beamcal check --calibration=" + FLAGS_calibration +
-                         " --session=" + FLAGS_session + " --update=" + FLAGS_update;
+    provenance.command = CommandLineText();
     updated.provenance = provenance;
     const Status written = WriteResultFile(updated, FLAGS_update);
     if (!written.ok()) return Fail(written);

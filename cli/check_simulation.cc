@@ -10,6 +10,7 @@
 #include <random>
 #include <sstream>
 
+#include "cli/check_flags.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
@@ -17,6 +18,7 @@
 #include "core/session_io.h"
 #include "locate/locate.h"
 #include "motions/check_plan.h"
+#include "motions/procedure.h"
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
 
@@ -70,30 +72,11 @@ StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   p.scenario = *scenario;
   p.options.tool = FLAGS_tool;
   p.options.alpha = FLAGS_alpha;
-  // The noise of one locate, predicted from the edge noise (sim/locate.h);
-  // a plan for sigma 0 would need no locates.
-  const double sigma_edge = FLAGS_sigma_edge > 0.0 ? FLAGS_sigma_edge : 0.01;
-  p.options.sigma_tcp = PredictedTcpSigma(p.scenario.sensor, sigma_edge, FLAGS_two_way);
+  p.options.sigma_tcp = CheckPlanSigma(p.scenario.sensor, FLAGS_two_way);
   StatusOr<CheckPlan> plan = PlanCheck(*calibration, p.options);
   if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
   p.plan = *plan;
   return p;
-}
-
-std::string PlanSummary(const PlannedCheck& p) {
-  const CheckPlan& plan = p.plan;
-  std::ostringstream s;
-  s << "check plan for \"" << plan.tool << "\": " << plan.targets.size() << " robot poses, "
-    << plan.targets.size() << " locates, cycle time about " << Fixed(plan.cycle_time_s, 0)
-    << " s; power " << Fixed(100.0 * plan.power, 1) << "% against a " << p.options.detect_mm
-    << " mm tool shift at alpha " << p.options.alpha << "; the sensor shift "
-    << (plan.prediction.sensor_rank >= 3
-            ? "is told apart (" + std::to_string(plan.prediction.sensor_rank) + " directions)"
-            : "is not told apart")
-    << "; one locate alone: power " << Fixed(100.0 * plan.single_locate_power, 1)
-    << "%, sensor not tested"
-    << (plan.met ? "" : " (the target is not met within the longest plan)") << "\n";
-  return s.str();
 }
 
 }  // namespace
@@ -131,29 +114,17 @@ int RunPlanCheck() {
   if (!text.ok()) return Fail(text.status());
   const Status written = WriteFileAtomically(FLAGS_out, *text);
   if (!written.ok()) return Fail(written);
-  std::cout << PlanSummary(*p) << "wrote " << FLAGS_out << "\n";
+  std::cout << CheckPlanSummary(p->plan, p->options) << "wrote " << FLAGS_out << "\n";
   return 0;
 }
 
 int RunSimulateCheck() {
   std::mt19937_64 rng(FLAGS_seed);
-  StatusOr<Eigen::Vector3d> tool_shift = ParseShift("tool-shift", FLAGS_tool_shift);
-  if (!tool_shift.ok()) return Fail(tool_shift.status());
-  StatusOr<Eigen::Vector3d> sensor_shift = ParseShift("sensor-shift", FLAGS_sensor_shift);
-  if (!sensor_shift.ok()) return Fail(sensor_shift.status());
   StatusOr<PlannedCheck> p = PlanFromFlags(&rng);
   if (!p.ok()) return Fail(p.status());
   Scenario now = p->scenario;
-  bool found = false;
-  for (ToolTruth& t : now.tools)
-    if (t.name == p->plan.tool) {
-      t.tcp_in_flange += *tool_shift;
-      found = true;
-    }
-  if (!found)
-    return Fail(Status::InvalidInput("--calibration: tool \"" + p->plan.tool +
-                                     "\" is not a tool of the " + FLAGS_scenario + " scenario"));
-  now.base_from_sensor.translation += *sensor_shift;
+  const Status shifted = ApplyShiftFlags(p->plan.tool, &now);
+  if (!shifted.ok()) return Fail(shifted);
   SimulatedCellOptions cell_options;
   StatusOr<std::unique_ptr<SimulatedCell>> cell = SimulatedCell::Create(now, cell_options, &rng);
   if (!cell.ok()) return Fail(cell.status());
@@ -161,19 +132,65 @@ int RunSimulateCheck() {
   // predicted from the edge noise.
   Session session = now.SessionSkeleton();
   SetLocateNoise(FLAGS_two_way, LocateOptions(), &session);
-  const Status ran = RunCheckPlan(p->plan, cell->get(), &session);
-  if (!ran.ok())
+  const Status mounted = (*cell)->MountTool(p->plan.tool);
+  if (!mounted.ok()) return Fail(mounted);
+  ProcedureOptions options;
+  options.two_way = FLAGS_two_way;
+  const ProcedureResult ran = RunCheckPlan(p->plan, cell->get(), session, options);
+  if (!ran.status.ok())
     return Fail(Status::Failed("the check plan stopped after " +
-                               std::to_string(session.observations.size()) +
-                               " locates: " + ran.message()));
+                               std::to_string(ran.session.observations.size()) +
+                               " locates: " + ran.status.message()));
+  session = ran.session;
   const Status written = WriteSessionFile(session, FLAGS_out);
   if (!written.ok()) return Fail(written);
   std::cout << "simulated the check of \"" << p->plan.tool << "\" on the " << FLAGS_scenario
-            << " scenario (seed " << FLAGS_seed << ", tool shift " << Vec3(*tool_shift, 3)
-            << " mm in {F}, sensor shift " << Vec3(*sensor_shift, 3)
+            << " scenario (seed " << FLAGS_seed << ", tool shift " << FLAGS_tool_shift
+            << " mm in {F}, sensor shift " << FLAGS_sensor_shift
             << " mm in {B}): " << session.observations.size() << " locates, "
             << Fixed((*cell)->ElapsedSeconds(), 1) << " s\nwrote " << FLAGS_out << "\n";
   return 0;
+}
+
+Status ApplyShiftFlags(const std::string& tool, Scenario* scenario) {
+  StatusOr<Eigen::Vector3d> tool_shift = ParseShift("tool-shift", FLAGS_tool_shift);
+  if (!tool_shift.ok()) return tool_shift.status();
+  StatusOr<Eigen::Vector3d> sensor_shift = ParseShift("sensor-shift", FLAGS_sensor_shift);
+  if (!sensor_shift.ok()) return sensor_shift.status();
+  bool found = false;
+  for (ToolTruth& t : scenario->tools)
+    if (t.name == tool) {
+      t.tcp_in_flange += *tool_shift;
+      found = true;
+    }
+  if (!found)
+    return Status::InvalidInput("tool \"" + tool + "\" is not a tool of the " + FLAGS_scenario +
+                                " scenario");
+  scenario->base_from_sensor.translation += *sensor_shift;
+  return Status::Ok();
+}
+
+Eigen::Vector3d CheckPlanSigma(const SensorSpec& sensor, bool two_way) {
+  const std::optional<Eigen::Vector3d> given = sensor.TcpSigma();
+  if (given && (given->array() > 0.0).all()) return *given;
+  const double sigma_edge =
+      sensor.sigma_edge && *sensor.sigma_edge > 0.0 ? *sensor.sigma_edge : 0.01;
+  return PredictedTcpSigma(sensor, sigma_edge, two_way);
+}
+
+std::string CheckPlanSummary(const CheckPlan& plan, const CheckPlanOptions& options) {
+  std::ostringstream s;
+  s << "check plan for \"" << plan.tool << "\": " << plan.targets.size() << " robot poses, "
+    << plan.targets.size() << " locates, cycle time about " << Fixed(plan.cycle_time_s, 0)
+    << " s; power " << Fixed(100.0 * plan.power, 1) << "% against a " << options.detect_mm
+    << " mm tool shift at alpha " << options.alpha << "; the sensor shift "
+    << (plan.prediction.sensor_rank >= 3
+            ? "is told apart (" + std::to_string(plan.prediction.sensor_rank) + " directions)"
+            : "is not told apart")
+    << "; one locate alone: power " << Fixed(100.0 * plan.single_locate_power, 1)
+    << "%, sensor not tested"
+    << (plan.met ? "" : " (the target is not met within the longest plan)") << "\n";
+  return s.str();
 }
 
 }  // namespace beamcal::cli

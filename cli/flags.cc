@@ -44,7 +44,8 @@ DEFINE_string(update, "",
               "Write the calibration with the tools' new offsets here (the sensor as stored "
               "unless it moved), atomically.");
 DEFINE_string(tool_shift, "0,0,0",
-              "simulate --plan=check: the tool's shift DX,DY,DZ in {F}, mm (a crash).");
+              "simulate --plan=check, sim-driver: the tool's shift DX,DY,DZ in {F}, mm (a "
+              "crash).");
 DEFINE_string(sensor_shift, "0,0,0",
-              "simulate --plan=check: the sensor's shift DX,DY,DZ in {B}, mm.");
+              "simulate --plan=check, sim-driver: the sensor's shift DX,DY,DZ in {B}, mm.");
 DEFINE_string(reports, "", "Folder of one cell's calibrations and check reports (history).");

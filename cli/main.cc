@@ -91,15 +91,22 @@ const std::vector<Command>& Commands() {
       {"run",
        "Runs the adaptive procedure on a real cell through its driver (FORMAT.md, \"Running a "
        "cell\"); every locate is saved to --session before the next move, and the same command "
-       "resumes.",
-       {"session", "driver", "plan", "target_mm", "two_way", "method", "driver_timeout_s", "out"},
-       RunRun},
+       "resumes. --plan=check runs the check plan against --calibration instead and then checks "
+       "the log as `beamcal check` does (the report to --out; exit 0 ok, 5 out of tolerance or "
+       "sensor moved; --update).",
+       {"session", "driver", "plan", "target_mm", "two_way", "method", "driver_timeout_s",
+        "calibration", "tool", "tolerance_mm", "alpha", "update", "out"},
+       RunRun,
+       {{"plan", "paper | minimal (calibrate), or check (check against --calibration)."},
+        {"out", "The result file (paper, minimal) or the check report (check)."},
+        {"tool", "Tool to check (default: the calibration's first)."}}},
       {"sim-driver",
        "Serves the simulated cell over the driver protocol on stdin/stdout or 127.0.0.1:PORT, with "
        "fault injection; --header writes the cell's session header.",
        {"scenario", "seed", "sigma_edge", "two_way", "listen", "capabilities", "fail_after",
-        "fault", "fault_at", "header"},
-       RunSimDriver},
+        "fault", "fault_at", "header", "tool_shift", "sensor_shift", "tool"},
+       RunSimDriver,
+       {{"tool", "Tool that --tool-shift moves (default: the one mounted at the start)."}}},
   };
   return commands;
 }

@@ -1,14 +1,19 @@
 // beamcal run --session=LOG.json --driver=exec:COMMAND|tcp:HOST:PORT --plan=... --out=RESULT.json
+// beamcal run --plan=check --calibration=RESULT.json --tolerance-mm=0.2 --session=LOG.json
+//             --driver=... --out=REPORT.json [--alpha=0.01] [--update=NEW_RESULT.json]
 //
-// The adaptive procedure on a real (or stand-in) cell through the driver
-// protocol (FORMAT.md, "Running a cell"). LOG.json is the run log: its
-// header describes the cell, and every completed locate is added to it
-// atomically before the next move. The same command resumes a stopped run.
+// The adaptive procedure, or the check plan against a stored calibration, on
+// a real (or stand-in) cell through the driver protocol (FORMAT.md, "Running
+// a cell"). LOG.json is the run log: its header describes the cell, and
+// every completed locate is added to it atomically before the next move. The
+// same command resumes a stopped run. At the end the log is estimated, or
+// checked as `beamcal check` checks it.
 #include <signal.h>
 
 #include <csignal>
 #include <iostream>
 
+#include "cli/check_flags.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
@@ -20,6 +25,7 @@
 #include "driver/driver_cell.h"
 #include "estimator/estimate.h"
 #include "locate/locate.h"
+#include "motions/check_plan.h"
 #include "motions/procedure.h"
 
 DEFINE_string(driver, "",
@@ -68,17 +74,23 @@ const char* StepName(ExecutedStep::Kind kind) {
 // locate, before the procedure may command anything else.
 class RunLog : public ProcedureObserver {
  public:
-  explicit RunLog(std::string path) : path_(std::move(path)) {}
+  RunLog(std::string path, bool check) : path_(std::move(path)), check_(check) {}
 
   Status OnStep(const ExecutedStep& step, const ProcedureResult& so_far) override {
     std::cout << "  " << StepName(step.kind) << " (" << step.stage << ")";
     if (step.kind == ExecutedStep::Kind::kLocate) {
       const Observation& o = so_far.session.observations.back();
       std::cout << " " << o.id << ": tcp_S " << Vec3(step.located_tcp, 4) << " mm"
-                << (step.replayed ? " (from " + path_ + ")" : "") << "; predicted p95 |dt| now "
-                << (std::isfinite(step.predicted_tool_p95_mm)
-                        ? Fixed(step.predicted_tool_p95_mm, 4) + " mm"
-                        : std::string("not yet determined"));
+                << (step.replayed ? " (from " + path_ + ")" : "") << "; ";
+      if (check_) {
+        std::cout << Fixed((step.located_tcp - step.predicted_tcp).norm(), 4)
+                  << " mm from where the calibration puts it";
+      } else {
+        std::cout << "predicted p95 |dt| now "
+                  << (std::isfinite(step.predicted_tool_p95_mm)
+                          ? Fixed(step.predicted_tool_p95_mm, 4) + " mm"
+                          : std::string("not yet determined"));
+      }
     }
     std::cout << std::endl;
     if (step.kind == ExecutedStep::Kind::kLocate && !step.replayed) {
@@ -96,74 +108,105 @@ class RunLog : public ProcedureObserver {
 
  private:
   std::string path_;
+  bool check_;
 };
 
-StatusOr<ProcedureOptions> OptionsFromFlags() {
+// What runs: the procedure's plan and the estimate, or the check plan and
+// the check.
+struct RunSetup {
   ProcedureOptions options;
-  StatusOr<PlanKind> plan = ParsePlanKind(FLAGS_plan);
-  if (!plan.ok()) return Status::InvalidInput("--plan: " + plan.status().message());
-  options.plan = *plan;
-  if (!(FLAGS_target_mm > 0.0) || !std::isfinite(FLAGS_target_mm))
-    return Status::InvalidInput("--target-mm: " + std::to_string(FLAGS_target_mm) +
-                                " is not a positive number of mm");
-  options.target_mm = FLAGS_target_mm;
+  EstimateOptions estimate;
+  bool check = false;
+  ToolCheckOptions check_options;
+  CheckPlanOptions plan_options;
+  CheckPlan plan;
+  Session session;
+
+  std::string PlanName() const { return check ? "check" : PlanKindName(options.plan); }
+  std::string Tool() const { return check ? plan.tool : session.tools.front().name; }
+};
+
+Status OptionsFromFlags(RunSetup* setup) {
+  ProcedureOptions& options = setup->options;
   options.two_way = FLAGS_two_way;
-  BEAMCAL_RETURN_IF_ERROR(options.Check());
-  return options;
+  if (setup->check) {
+    StatusOr<ToolCheckOptions> check = ToolCheckOptionsFromFlags();
+    if (!check.ok()) return check.status();
+    setup->check_options = *check;
+    if (FLAGS_update == FLAGS_session)
+      return Status::InvalidInput("--update would overwrite the run log " + FLAGS_session);
+  } else {
+    StatusOr<PlanKind> plan = ParsePlanKind(FLAGS_plan);
+    if (!plan.ok())
+      return Status::InvalidInput("--plan: \"" + FLAGS_plan +
+                                  "\" is not one of paper, minimal, check");
+    options.plan = *plan;
+    if (!(FLAGS_target_mm > 0.0) || !std::isfinite(FLAGS_target_mm))
+      return Status::InvalidInput("--target-mm: " + std::to_string(FLAGS_target_mm) +
+                                  " is not a positive number of mm");
+    options.target_mm = FLAGS_target_mm;
+    StatusOr<Method> method = ParseMethod(FLAGS_method);
+    if (!method.ok()) return Status::InvalidInput("--method: " + method.status().message());
+    setup->estimate.method = *method;
+  }
+  return options.Check();
+}
+
+// The check plan against --calibration, for the noise of the log's sensor:
+// the plan `plan --plan=check` writes for the same cell.
+Status PlanTheCheck(RunSetup* setup) {
+  StatusOr<CalibrationResult> calibration = ReadResultFile(FLAGS_calibration);
+  if (!calibration.ok()) return calibration.status();
+  CheckPlanOptions& o = setup->plan_options;
+  o.tool = FLAGS_tool;
+  o.alpha = FLAGS_alpha;
+  o.sigma_tcp = CheckPlanSigma(setup->session.sensor, FLAGS_two_way);
+  StatusOr<CheckPlan> plan = PlanCheck(*calibration, o);
+  if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
+  setup->plan = *plan;
+  for (const Tool& t : setup->session.tools)
+    if (t.name == plan->tool) return Status::Ok();
+  return Status::InvalidInput(FLAGS_session + ": tools: no \"" + plan->tool +
+                              "\", the tool the check of " + FLAGS_calibration + " is of");
 }
 
 // The checks before the driver starts: flags, --out, the log's header.
-Status Prepare(ProcedureOptions* options, EstimateOptions* estimate, Session* session) {
+Status Prepare(RunSetup* setup) {
   if (FLAGS_session.empty()) return Status::InvalidInput("run needs --session=LOG.json");
   if (FLAGS_driver.empty())
     return Status::InvalidInput("run needs --driver=exec:COMMAND or --driver=tcp:HOST:PORT");
-  if (FLAGS_out.empty()) return Status::InvalidInput("run needs --out=RESULT.json");
+  if (FLAGS_out.empty())
+    return Status::InvalidInput(std::string("run needs --out=") +
+                                (setup->check ? "REPORT.json" : "RESULT.json"));
   if (!(FLAGS_driver_timeout_s > 0.0) || !(FLAGS_driver_timeout_s <= 1e6))
     return Status::InvalidInput("--driver-timeout-s: " + std::to_string(FLAGS_driver_timeout_s) +
                                 " is not a number of seconds in (0, 1e6]");
-  StatusOr<ProcedureOptions> o = OptionsFromFlags();
-  if (!o.ok()) return o.status();
-  *options = *o;
-  StatusOr<Method> method = ParseMethod(FLAGS_method);
-  if (!method.ok()) return Status::InvalidInput("--method: " + method.status().message());
-  estimate->method = *method;
+  BEAMCAL_RETURN_IF_ERROR(OptionsFromFlags(setup));
   BEAMCAL_RETURN_IF_ERROR(CheckOutputFile(FLAGS_out).WithPrefix("--out"));
   if (FLAGS_out == FLAGS_session)
     return Status::InvalidInput("--out would overwrite the run log " + FLAGS_session);
   StatusOr<Session> read = ReadSessionFile(FLAGS_session);
   if (!read.ok()) return read.status();
-  *session = std::move(read).value();
-  SensorSpec& sensor = session->sensor;
+  setup->session = std::move(read).value();
+  SensorSpec& sensor = setup->session.sensor;
   if (!sensor.sigma_tcp && !sensor.sigma_tcp_xyz) {
     if (sensor.sigma_edge) {
       // The noise of a TCP located by beamcal's routine from sigma_edge.
-      SetLocateNoise(options->two_way, options->locate, session);
+      SetLocateNoise(setup->options.two_way, setup->options.locate, &setup->session);
     } else {
       std::cerr << "beamcal: " << FLAGS_session
                 << ": sensor: no sigma_tcp or sigma_edge; the planner assumes 0.01 mm per "
                    "located TCP coordinate, as the estimators do\n";
     }
   }
-  return Status::Ok();
+  return setup->check ? PlanTheCheck(setup) : Status::Ok();
 }
 
-}  // namespace
-
-int RunRun() {
-  ProcedureOptions options;
-  EstimateOptions estimate_options;
-  Session session;
-  const Status prepared = Prepare(&options, &estimate_options, &session);
-  if (!prepared.ok()) return Fail(prepared);
-  const size_t logged = session.observations.size();
-  std::cout << (logged == 0 ? "starting" : "resuming") << " the " << PlanKindName(options.plan)
-            << " plan on " << FLAGS_driver << " (" << FLAGS_session << ": " << logged
-            << " observations)" << std::endl;
-
-  InstallStopHandlers();
+// The driver said hello, with the run's tool mounted.
+StatusOr<std::unique_ptr<DriverCell>> ConnectCell(const RunSetup& setup) {
   StatusOr<std::unique_ptr<LineChannel>> channel =
       OpenDriverChannel(FLAGS_driver, FLAGS_driver_timeout_s);
-  if (!channel.ok()) return Fail(channel.status());
+  if (!channel.ok()) return channel.status();
   DriverCellOptions cell_options;
   cell_options.timeout_s = FLAGS_driver_timeout_s;
   cell_options.transcript = [](int request, bool sent, const std::string& line) {
@@ -171,32 +214,18 @@ int RunRun() {
   };
   cell_options.stop_requested = [] { return g_stop_signal != 0; };
   StatusOr<std::unique_ptr<DriverCell>> cell =
-      DriverCell::Connect(std::move(channel).value(), session, cell_options);
-  if (!cell.ok()) return Fail(Status::Failed(cell.status().message()));
-  // The procedure calibrates the session's first tool, mounted.
-  const std::string& tool = session.tools.front().name;
-  if ((*cell)->hello().tool != tool) {
-    const Status mounted = (*cell)->MountTool(tool);
-    if (!mounted.ok()) return Fail(mounted);
+      DriverCell::Connect(std::move(channel).value(), setup.session, cell_options);
+  if (!cell.ok()) return Status::Failed(cell.status().message());
+  if ((*cell)->hello().tool != setup.Tool()) {
+    const Status mounted = (*cell)->MountTool(setup.Tool());
+    if (!mounted.ok()) return mounted;
   }
+  return cell;
+}
 
-  RunLog log(FLAGS_session);
-  const ProcedureResult run = RunProcedure(cell->get(), session, options, &log);
-  // Where it stopped, for a stop the driver's messages do not name.
-  const std::string last = (*cell)->last_request();
-  cell->reset();  // Bye, and the driver process reaped.
-  if (!run.status.ok()) {
-    std::cerr << "beamcal: the " << PlanKindName(options.plan) << " plan stopped after "
-              << run.session.observations.size() << " observations (" << FLAGS_session
-              << " holds every completed locate; the same command resumes)"
-              << (run.status.message().find(last) == std::string::npos ? " at " + last : "") << ": "
-              << run.status.message() << "\n";
-    return run.status.exit_code();
-  }
-  std::cout << "done: " << run.robot_poses << " robot poses, " << run.session.observations.size()
-            << " observations in " << FLAGS_session << "; predicted p95 tool error "
-            << Fixed(run.predicted_tool_p95_mm, 4) << " mm" << std::endl;
-  StatusOr<CalibrationResult> result = Estimate(run.session, estimate_options);
+// The calibration's end: the log estimated, the result written.
+int EstimateAndWrite(const RunSetup& setup, const Session& session) {
+  StatusOr<CalibrationResult> result = Estimate(session, setup.estimate);
   if (!result.ok()) return Fail(result.status().WithPrefix(FLAGS_session));
   // Every result says where it came from: here the log as the run left it.
   StatusOr<Provenance> provenance = MakeProvenance(FLAGS_session);
@@ -206,6 +235,49 @@ int RunRun() {
   if (!written.ok()) return Fail(written);
   std::cout << ResultSummary(FLAGS_session, *result) << "wrote " << FLAGS_out << "\n";
   return 0;
+}
+
+}  // namespace
+
+int RunRun() {
+  RunSetup setup;
+  setup.check = FLAGS_plan == "check";
+  const Status prepared = Prepare(&setup);
+  if (!prepared.ok()) return Fail(prepared);
+  const size_t logged = setup.session.observations.size();
+  if (setup.check) std::cout << CheckPlanSummary(setup.plan, setup.plan_options);
+  std::cout << (logged == 0 ? "starting" : "resuming") << " the " << setup.PlanName() << " plan on "
+            << FLAGS_driver << " (" << FLAGS_session << ": " << logged << " observations)"
+            << std::endl;
+
+  InstallStopHandlers();
+  StatusOr<std::unique_ptr<DriverCell>> cell = ConnectCell(setup);
+  if (!cell.ok()) return Fail(cell.status());
+  RunLog log(FLAGS_session, setup.check);
+  const ProcedureResult run =
+      setup.check ? RunCheckPlan(setup.plan, cell->get(), setup.session, setup.options, &log)
+                  : RunProcedure(cell->get(), setup.session, setup.options, &log);
+  // Where it stopped, for a stop the driver's messages do not name.
+  const std::string last = (*cell)->last_request();
+  cell->reset();  // Bye, and the driver process reaped.
+  if (!run.status.ok()) {
+    std::cerr << "beamcal: the " << setup.PlanName() << " plan stopped after "
+              << run.session.observations.size() << " observations (" << FLAGS_session
+              << " holds every completed locate; the same command resumes)"
+              << (run.status.message().find(last) == std::string::npos ? " at " + last : "") << ": "
+              << run.status.message() << "\n";
+    return run.status.exit_code();
+  }
+  std::cout << "done: " << run.robot_poses << " robot poses, " << run.session.observations.size()
+            << " observations in " << FLAGS_session;
+  if (setup.check) {
+    std::cout << std::endl;
+    // What `beamcal check` does, on the log as the run left it.
+    return CheckAndReport(setup.check_options);
+  }
+  std::cout << "; predicted p95 tool error " << Fixed(run.predicted_tool_p95_mm, 4) << " mm"
+            << std::endl;
+  return EstimateAndWrite(setup, run.session);
 }
 
 }  // namespace beamcal::cli

@@ -1,10 +1,12 @@
 // beamcal sim-driver --scenario=paper|random --seed=N [--sigma-edge=MM] [--listen=127.0.0.1:PORT]
 //     [--fail-after=K] [--fault=KIND --fault-at=K] [--capabilities=locate,scan] [--header=FILE]
+//     [--tool-shift=DX,DY,DZ [--tool=NAME]] [--sensor-shift=DX,DY,DZ]
 //
 // The simulated cell behind the driver protocol, so that `beamcal run` can be
 // tried and tested without a robot: the cell of `simulate` for the same
 // scenario, seed and noise, served on stdin/stdout or on one TCP connection
-// on loopback. --header writes the cell's session header (what LOG.json
+// on loopback, with the crash of --tool-shift / --sensor-shift applied (the
+// cell a check finds changed). --header writes the cell's session header (what LOG.json
 // starts as) and exits.
 #include <signal.h>
 #include <unistd.h>
@@ -14,6 +16,7 @@
 #include <random>
 #include <thread>
 
+#include "cli/check_flags.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "core/file_util.h"
@@ -109,8 +112,13 @@ int RunSimDriver() {
   // The cell of `simulate` for the same flags: the same generator draws the
   // random scenario, then all noise.
   std::mt19937_64 rng(FLAGS_seed);
-  const Scenario scenario = FLAGS_scenario == "paper" ? PaperScenario(FLAGS_sigma_edge)
-                                                      : RandomScenario(&rng, FLAGS_sigma_edge);
+  Scenario scenario = FLAGS_scenario == "paper" ? PaperScenario(FLAGS_sigma_edge)
+                                                : RandomScenario(&rng, FLAGS_sigma_edge);
+  // A crash since the calibration, for checks: of --tool, else the tool
+  // mounted at the start (the scenario's first).
+  const Status shifted =
+      ApplyShiftFlags(FLAGS_tool.empty() ? scenario.tools.front().name : FLAGS_tool, &scenario);
+  if (!shifted.ok()) return Fail(shifted);
   if (!FLAGS_header.empty()) {
     Session header = scenario.SessionSkeleton();
     SetLocateNoise(FLAGS_two_way, server.locate, &header);

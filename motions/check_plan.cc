@@ -1,7 +1,9 @@
 #include "motions/check_plan.h"
 
+#include <algorithm>
 #include <cmath>
 
+#include "glog/logging.h"
 #include "locate/locate.h"
 
 namespace beamcal {
@@ -91,6 +93,8 @@ StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
       CheckCandidates(calibration, tool->offset, options, options.max_locates);
   CheckPlan plan;
   plan.tool = tool->name;
+  plan.base_from_sensor = calibration.base_from_sensor;
+  plan.tcp_in_flange = tool->offset;
   for (int n = 1; n <= options.max_locates; ++n) {
     const std::vector<CheckTarget> targets(all.begin(), all.begin() + n);
     StatusOr<ToolCheckPrediction> p =
@@ -109,33 +113,167 @@ StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
   return plan;
 }
 
-Status RunCheckPlan(const CheckPlan& plan, Cell* cell, Session* session) {
-  BEAMCAL_RETURN_IF_ERROR(cell->MountTool(plan.tool).WithPrefix("mount " + plan.tool));
-  double radius = 0.0;
-  for (const Tool& t : cell->tools())
-    if (t.name == plan.tool) radius = t.radius;
-  for (const CheckTarget& target : plan.targets) {
-    // Beams clear below the expected TCP before the robot moves in, as the
-    // procedure places them (clearance plus room for a shift of a few mm).
-    constexpr double kClearanceMm = 3.0, kShiftRoomMm = 2.0;
-    SensorAxes q = cell->Axes();
+namespace {
+
+// The check plan on a cell, step by step, each step recorded for the
+// observer as the procedure records its own.
+class CheckRun {
+ public:
+  CheckRun(const CheckPlan& plan, Cell* cell, const Session& session,
+           const ProcedureOptions& options, ProcedureObserver* observer)
+      : plan_(plan),
+        cell_(cell),
+        options_(options),
+        observer_(observer),
+        logged_(session.observations) {
+    result_.session = session;
+    result_.session.observations.clear();
+    for (const Tool& t : session.tools)
+      if (t.name == plan.tool) radius_ = t.radius;
+    clear_radius_ = radius_ + 0.5 * session.sensor.beam_width;
+  }
+
+  Status Run() {
+    if (logged_.size() > plan_.targets.size())
+      return Status::InvalidInput("the session holds " + std::to_string(logged_.size()) +
+                                  " observations, more than the check plan takes (" +
+                                  std::to_string(plan_.targets.size()) +
+                                  "): it is not this plan's log");
+    for (const CheckTarget& target : plan_.targets) {
+      ++result_.robot_poses;
+      const size_t index = result_.session.observations.size();
+      if (index < logged_.size()) {
+        BEAMCAL_RETURN_IF_ERROR(CheckLoggedObservation(
+            logged_[index], index, plan_.tool, &target.base_from_flange, target.stage, options_));
+        ExecutedStep step;
+        step.replayed = true;
+        BEAMCAL_RETURN_IF_ERROR(Add(logged_[index], target, std::move(step)));
+        continue;
+      }
+      BEAMCAL_RETURN_IF_ERROR(MoveTo(target));
+      BEAMCAL_RETURN_IF_ERROR(Locate(target));
+    }
+    return Status::Ok();
+  }
+
+  ProcedureResult Finish(Status status) {
+    result_.cycle_time_s = cell_->ElapsedSeconds();
+    result_.status = std::move(status);
+    return std::move(result_);
+  }
+
+ private:
+  // The beam plane below the ball bottom by the clearance and the room for a
+  // shift, at a TCP the calibration places at `tcp_in_sensor`.
+  double Lowered(const Eigen::Vector3d& tcp_in_sensor) const {
+    return tcp_in_sensor.z() - clear_radius_ - options_.clearance_mm - kCheckShiftRoomMm;
+  }
+
+  // As the procedure moves: the beams lowered below the tool where it is
+  // (as the calibration predicts it) and where it goes, then the crossing
+  // under the expected TCP, then the robot, whose reached pose is checked.
+  Status MoveTo(const CheckTarget& target) {
+    const Eigen::Vector3d here =
+        plan_.base_from_sensor.Inverse() * (cell_->FlangePose() * plan_.tcp_in_flange);
+    SensorAxes q = cell_->Axes();
+    q.z = std::max(std::min({Lowered(target.tcp_in_sensor), Lowered(here), q.z}),
+                   result_.session.sensor.travel.z.min);
+    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
     q.x = target.tcp_in_sensor.x();
     q.y = target.tcp_in_sensor.y();
-    q.z = target.tcp_in_sensor.z() - radius - kClearanceMm - kShiftRoomMm;
-    BEAMCAL_RETURN_IF_ERROR(cell->MoveAxes(q).WithPrefix("sensor move before " + target.stage));
+    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
+    BEAMCAL_RETURN_IF_ERROR(cell_->MoveFlange(target.base_from_flange)
+                                .WithPrefix("the cell refused the " + target.stage + " move"));
+    const Pose reached = cell_->FlangePose();
     BEAMCAL_RETURN_IF_ERROR(
-        cell->MoveFlange(target.base_from_flange).WithPrefix("flange move to " + target.stage));
+        CheckReachedPose(target.base_from_flange, reached, target.stage, options_));
+    flange_ = reached;
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kMoveFlange;
+    step.stage = target.stage;
+    step.flange = reached;
+    return Record(std::move(step));
+  }
+
+  Status MoveSensor(const SensorAxes& q, const std::string& stage) {
+    const SensorAxes now = cell_->Axes();
+    if (now.x == q.x && now.y == q.y && now.z == q.z && now.theta_deg == q.theta_deg)
+      return Status::Ok();
+    BEAMCAL_RETURN_IF_ERROR(cell_->MoveAxes(q).WithPrefix("sensor move before " + stage));
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kMoveSensor;
+    step.stage = stage;
+    step.axes = q;
+    return Record(std::move(step));
+  }
+
+  Status Locate(const CheckTarget& target) {
     LocateRequest request;
     request.expected_tcp_in_sensor = target.tcp_in_sensor;
     request.search_radius_mm = 5.0;
-    request.search_height_mm = 2.0 * (kClearanceMm + kShiftRoomMm) + radius;
-    const LocateResult located = LocateOn(cell, radius, request);
+    request.search_height_mm = 2.0 * (options_.clearance_mm + kCheckShiftRoomMm) + radius_;
+    request.two_way = options_.two_way;
+    const LocateResult located = LocateOn(cell_, radius_, request, options_.locate);
     StatusOr<Observation> o =
-        ObservationFromLocate(located, target.base_from_flange, target.stage, plan.tool, "check");
+        ObservationFromLocate(located, flange_, target.stage, plan_.tool, "check");
     if (!o.ok()) return o.status().WithPrefix("locate at " + target.stage);
-    session->observations.push_back(*o);
+    ExecutedStep step;
+    step.duration_s = located.duration_s;
+    BEAMCAL_RETURN_IF_ERROR(Add(std::move(*o), target, std::move(step)));
+    // Saved and reported first: then the gate, before the next move.
+    const double off = (located.tcp_in_sensor - target.tcp_in_sensor).norm();
+    if (!(off <= kCheckShiftRoomMm))
+      return Status::Failed("the TCP was located " + std::to_string(off) +
+                            " mm from where the calibration puts it at " + target.stage +
+                            ", more than the " + std::to_string(kCheckShiftRoomMm) +
+                            " mm a check leaves room for: stopping before the next move (the "
+                            "tool or the sensor moved by more than a check measures; recalibrate)");
+    return Status::Ok();
   }
-  return Status::Ok();
+
+  Status Add(Observation o, const CheckTarget& target, ExecutedStep step) {
+    step.kind = ExecutedStep::Kind::kLocate;
+    step.stage = o.stage;
+    step.flange = o.base_from_flange;
+    step.axes = o.axes.value_or(SensorAxes());
+    step.predicted_tcp = target.tcp_in_sensor;
+    step.located_tcp = *o.tcp_in_sensor;
+    ++result_.locates;
+    result_.session.observations.push_back(std::move(o));
+    return Record(std::move(step));
+  }
+
+  Status Record(ExecutedStep step) {
+    result_.steps.push_back(std::move(step));
+    return observer_ ? observer_->OnStep(result_.steps.back(), result_) : Status::Ok();
+  }
+
+  const CheckPlan& plan_;
+  Cell* cell_;
+  const ProcedureOptions options_;
+  ProcedureObserver* observer_;
+  const std::vector<Observation> logged_;
+  ProcedureResult result_;
+  double radius_ = 0.0;        // Of the ball, for the locate routine.
+  double clear_radius_ = 0.0;  // Plus half the beam width, for the clearance.
+  Pose flange_;
+};
+
+}  // namespace
+
+ProcedureResult RunCheckPlan(const CheckPlan& plan, Cell* cell, const Session& session,
+                             const ProcedureOptions& options, ProcedureObserver* observer) {
+  CHECK(cell != nullptr);  // A programming error: every caller holds a cell.
+  Status refused = options.Check();
+  bool declared = false;
+  for (const Tool& t : session.tools) declared = declared || t.name == plan.tool;
+  if (refused.ok() && !declared)
+    refused = Status::InvalidInput("tools: the session does not declare the checked tool \"" +
+                                   plan.tool + "\"");
+  if (refused.ok() && !cell->HasOwnLocate())
+    refused = CheckLocateGeometry(session.sensor, options.locate);
+  CheckRun run(plan, cell, session, options, observer);
+  return run.Finish(refused.ok() ? run.Run() : refused);
 }
 
 }  // namespace beamcal

@@ -13,6 +13,7 @@
 #include "core/session.h"
 #include "core/status.h"
 #include "estimator/tool_check.h"
+#include "motions/procedure.h"
 
 namespace beamcal {
 
@@ -46,6 +47,10 @@ struct CheckTarget {
 
 struct CheckPlan {
   std::string tool;
+  // The stored sensor pose and tool offset the targets are built from: where
+  // the run expects the tool to be.
+  Pose base_from_sensor;
+  Eigen::Vector3d tcp_in_flange = Eigen::Vector3d::Zero();
   std::vector<CheckTarget> targets;
   ToolCheckPrediction prediction;
   double power = 0.0;                // Against detect_mm in the worst direction.
@@ -72,10 +77,27 @@ StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
 Session CheckPlanSession(const CalibrationResult& calibration, const SensorSpec& sensor,
                          const std::string& tool, const std::vector<CheckTarget>& targets);
 
-// Runs the plan on `cell`: mounts the tool, and for each target moves the
-// flange, places the beams under the expected TCP and locates it. `session`
-// holds the cell's header (sensor, tools, truth); the observations are added.
-Status RunCheckPlan(const CheckPlan& plan, Cell* cell, Session* session);
+// Room the check leaves for a shift of the tool or the sensor, mm: before
+// each robot move the beams go this far (plus the clearance) below the ball
+// as the calibration places it, and a TCP located further than this from its
+// expectation stops the run before the next move (a bigger crash is not
+// what a check measures: recalibrate).
+constexpr double kCheckShiftRoomMm = 2.0;
+
+// Runs the plan on `cell`, the plan's tool mounted, with the safety and the
+// log of the calibration procedure (motions/procedure.h, whose options give
+// the clearance, the reached-pose limits, two-way scans and the locate
+// routine): for each target it lowers the beams below the tool where it is
+// and where it goes, moves the flange, checks the reached pose, brings the
+// beams' crossing under the expected TCP and locates it. `session` is the
+// cell's header (sensor, tools, truth) and the observations of an
+// interrupted run of the same plan, if any: those are replayed first (no
+// cell operation; each must be of the plan's tool at its target's pose), and
+// the run goes on from where they end. The observer sees every step as
+// RunProcedure's does; an error it returns stops the run there.
+ProcedureResult RunCheckPlan(const CheckPlan& plan, Cell* cell, const Session& session,
+                             const ProcedureOptions& options,
+                             ProcedureObserver* observer = nullptr);
 
 }  // namespace beamcal
 

@@ -54,6 +54,49 @@ Status ProcedureOptions::Check() const {
 
 namespace {
 
+std::string Number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.3g", v);
+  return buffer;
+}
+
+}  // namespace
+
+Status CheckReachedPose(const Pose& commanded, const Pose& reached, const std::string& stage,
+                        const ProcedureOptions& options) {
+  const double off_mm = (reached.translation - commanded.translation).norm();
+  const double off_deg = RotationErrorDeg(reached.rotation, commanded.rotation);
+  if (off_mm <= options.max_reached_error_mm && off_deg <= options.max_reached_error_deg)
+    return Status::Ok();
+  return Status::Failed(
+      "the robot reached the " + stage + " pose " + Number(off_mm) + " mm and " + Number(off_deg) +
+      " deg from the commanded one (limits " + Number(options.max_reached_error_mm) + " mm, " +
+      Number(options.max_reached_error_deg) + " deg): stopping before the next move");
+}
+
+Status CheckLoggedObservation(const Observation& logged, size_t index, const std::string& tool,
+                              const Pose* commanded, const std::string& stage,
+                              const ProcedureOptions& options) {
+  const std::string which = "logged observation " + std::to_string(index) + " (id \"" + logged.id +
+                            "\", stage " + (logged.stage.empty() ? "none" : logged.stage) + ")";
+  if (logged.tool != tool)
+    return Status::InvalidInput(which + " is of tool \"" + logged.tool + "\"; the plan runs \"" +
+                                tool + "\": the log is not this plan's");
+  if (!logged.tcp_in_sensor)
+    return Status::InvalidInput(which + " has no tcp_S; a resumed run needs located TCPs");
+  if (!commanded) return Status::Ok();
+  const double off_mm = (logged.base_from_flange.translation - commanded->translation).norm();
+  const double off_deg = RotationErrorDeg(logged.base_from_flange.rotation, commanded->rotation);
+  if (off_mm <= options.max_reached_error_mm && off_deg <= options.max_reached_error_deg)
+    return Status::Ok();
+  return Status::InvalidInput(which + " was taken " + Number(off_mm) + " mm and " +
+                              Number(off_deg) + " deg from the " + stage +
+                              " pose the plan commands now: the log is of another plan, "
+                              "other options or another cell, and cannot be resumed");
+}
+
+namespace {
+
 // A robot pose to visit and how often to locate the TCP there.
 struct PoseTarget {
   Pose flange;
@@ -265,14 +308,7 @@ class Executor {
     const Status moved = cell_->MoveFlange(target.flange);
     if (!moved.ok()) return moved.WithPrefix("the cell refused the " + target.stage + " move");
     const Pose reached = cell_->FlangePose();
-    const double off_mm = (reached.translation - target.flange.translation).norm();
-    const double off_deg = RotationErrorDeg(reached.rotation, target.flange.rotation);
-    if (!(off_mm <= options_.max_reached_error_mm && off_deg <= options_.max_reached_error_deg))
-      return Status::Failed("the robot reached the " + target.stage + " pose " + Number(off_mm) +
-                            " mm and " + Number(off_deg) + " deg from the commanded one (limits " +
-                            Number(options_.max_reached_error_mm) + " mm, " +
-                            Number(options_.max_reached_error_deg) +
-                            " deg): stopping before the next move");
+    BEAMCAL_RETURN_IF_ERROR(CheckReachedPose(target.flange, reached, target.stage, options_));
     flange_ = reached;
     ExecutedStep step;
     step.kind = ExecutedStep::Kind::kMoveFlange;
@@ -330,22 +366,9 @@ class Executor {
                 bool check_pose) {
     const size_t index = result_.session.observations.size();
     Observation o = logged_[index];
-    const std::string which = "logged observation " + std::to_string(index) + " (id \"" + o.id +
-                              "\", stage " + (o.stage.empty() ? "none" : o.stage) + ")";
-    const std::string& tool = result_.session.tools[tool_].name;
-    if (o.tool != tool)
-      return Status::InvalidInput(which + " is of tool \"" + o.tool + "\"; the procedure runs \"" +
-                                  tool + "\": the log is not this procedure's");
-    if (!o.tcp_in_sensor)
-      return Status::InvalidInput(which + " has no tcp_S; a resumed procedure needs located TCPs");
-    const double off_mm = (o.base_from_flange.translation - flange.translation).norm();
-    const double off_deg = RotationErrorDeg(o.base_from_flange.rotation, flange.rotation);
-    if (check_pose &&
-        !(off_mm <= options_.max_reached_error_mm && off_deg <= options_.max_reached_error_deg))
-      return Status::InvalidInput(which + " was taken " + Number(off_mm) + " mm and " +
-                                  Number(off_deg) + " deg from the " + stage +
-                                  " pose the plan commands now: the log is of another plan, "
-                                  "other options or another cell, and cannot be resumed");
+    BEAMCAL_RETURN_IF_ERROR(CheckLoggedObservation(o, index, result_.session.tools[tool_].name,
+                                                   check_pose ? &flange : nullptr, stage,
+                                                   options_));
     flange_ = o.base_from_flange;
     ExecutedStep step;
     step.replayed = true;
@@ -372,12 +395,6 @@ class Executor {
   Status Record(ExecutedStep step) {
     result_.steps.push_back(std::move(step));
     return observer_ ? observer_->OnStep(result_.steps.back(), result_) : Status::Ok();
-  }
-
-  static std::string Number(double v) {
-    char buffer[32];
-    std::snprintf(buffer, sizeof(buffer), "%.3g", v);
-    return buffer;
   }
 
   Cell* cell_;

@@ -138,6 +138,21 @@ class ProcedureObserver {
   virtual Status OnStep(const ExecutedStep& step, const ProcedureResult& so_far) = 0;
 };
 
+// The checks every run on a cell makes, shared by the calibration procedure
+// and the check plan (motions/check_plan.h):
+// - a flange move whose reached pose (as the cell reports it) is further than
+//   options.max_reached_error_mm / _deg from the commanded one is Failed,
+//   naming `stage` (stop before the next move);
+// - logged observation `index` of an interrupted run, replayed in place of a
+//   locate of `tool` at `commanded` (nullptr: anywhere, the blind start):
+//   InvalidInput unless it is of that tool, has a tcp_S and lies within the
+//   same tolerance of the pose (the log is of another plan, options or cell).
+Status CheckReachedPose(const Pose& commanded, const Pose& reached, const std::string& stage,
+                        const ProcedureOptions& options);
+Status CheckLoggedObservation(const Observation& logged, size_t index, const std::string& tool,
+                              const Pose* commanded, const std::string& stage,
+                              const ProcedureOptions& options);
+
 // Runs `options.plan` on `cell`, starting where the cell is: the first tool
 // mounted, its TCP near the beam crossing. `session` is the session header
 // (sensor with sigma_tcp_xyz, tools) and the observations of an interrupted
