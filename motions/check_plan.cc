@@ -214,6 +214,10 @@ class CheckRun {
     request.search_height_mm = 2.0 * (options_.clearance_mm + kCheckShiftRoomMm) + radius_;
     request.two_way = options_.two_way;
     const LocateResult located = LocateOn(cell_, radius_, request, options_.locate);
+    // A locate that failed is the cell's failure (as in the procedure), not bad input.
+    if (!located.ok())
+      return Status::Failed("locating the TCP at the " + target.stage +
+                            " pose: " + located.message);
     StatusOr<Observation> o =
         ObservationFromLocate(located, flange_, target.stage, plan_.tool, "check");
     if (!o.ok()) return o.status().WithPrefix("locate at " + target.stage);
