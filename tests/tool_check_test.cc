@@ -120,12 +120,16 @@ class ToolCheckSimulatedTest : public ::testing::Test {
     targets_ = plan->targets;
   }
 
-  // Noise-free located TCPs of the targets on the cell now.
-  Session Check(const Eigen::Vector3d& tool_shift, const Eigen::Vector3d& sensor_shift,
-                int count) const {
+  // Noise-free located TCPs of the targets on the cell now: the tool moved
+  // by tool_shift (in {F}), the sensor by sensor_shift and turned by
+  // sensor_rotation (a rotation vector in {B}, rad) about its origin.
+  Session Check(const Eigen::Vector3d& tool_shift, const Eigen::Vector3d& sensor_shift, int count,
+                const Eigen::Vector3d& sensor_rotation = Eigen::Vector3d::Zero()) const {
     Scenario now = truth_;
     now.tools[0].tcp_in_flange += tool_shift;
     now.base_from_sensor.translation += sensor_shift;
+    now.base_from_sensor.rotation =
+        Eigen::Quaterniond(ExpSO3(sensor_rotation) * truth_.base_from_sensor.RotationMatrix());
     Session s = now.SessionSkeleton();
     s.sensor.sigma_tcp = 0.01;
     std::mt19937_64 rng(1);  // Draws multiplied by sigma 0.
@@ -179,6 +183,83 @@ TEST_F(ToolCheckSimulatedTest, NoiseFreeSensorShiftIsTheSensors) {
   ASSERT_TRUE(one.ok());
   EXPECT_EQ(one->sensor.verdict, "not-tested");
   EXPECT_NEAR(one->tools[0].shift_mm.norm(), shift.norm(), 1e-7);
+}
+
+// Where every TCP sits at one point u of the sensor (the default plan: three
+// orientations, no spread), a sensor rotation w about the sensor origin
+// moves every located TCP by the same amount: m = R0^T Exp(-w) R0 u. The
+// check's position shift s explains it exactly, m = u - R0^T s, with
+// s = (I - Exp(-w)) u_B (u_B = R0 u), and the tools by no shift: the
+// rotation is not separable from a translation there, only the displacement
+// of the point u is. So the sensor is tested in position only (no
+// shift_rot_deg), a rotation shows as the sensor having moved by s (not as a
+// tool shift), a rotation about u_B itself moves nothing, and --update's
+// sensor is right at u, where the checks locate.
+TEST_F(ToolCheckSimulatedTest, NoiseFreeSensorRotationWithoutSpreadIsTheSensorsShiftAtTheTcp) {
+  ASSERT_GE(targets_.size(), 3u);
+  for (size_t i = 1; i < 3; ++i)  // The premise: no spread.
+    ASSERT_LT((targets_[i].tcp_in_sensor - targets_[0].tcp_in_sensor).norm(), 1e-12);
+  const Eigen::Matrix3d r0 = truth_.base_from_sensor.RotationMatrix();
+  const Eigen::Vector3d u_in_base = r0 * targets_[0].tcp_in_sensor;
+  // 0.3 deg about an axis normal to u_B: about 0.2 mm at the 40 mm lever.
+  const Eigen::Vector3d w = 0.3 * kDegToRad * u_in_base.unitOrthogonal();
+  const StatusOr<ToolCheckReport> r =
+      CheckTools(calibration_, Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 3, w));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const Eigen::Vector3d s = (Eigen::Matrix3d::Identity() - ExpSO3(-w)) * u_in_base;
+  EXPECT_GT(s.norm(), 0.2);
+  EXPECT_EQ(r->sensor.dof, 3);
+  EXPECT_FALSE(r->sensor.shift_rot_deg.has_value());
+  ASSERT_TRUE(r->sensor.shift_p_mm.has_value());
+  EXPECT_LT((*r->sensor.shift_p_mm - s).norm(), 1e-7);
+  EXPECT_EQ(r->sensor.verdict, "moved");
+  EXPECT_EQ(r->verdict, "sensor-moved");
+  EXPECT_LT(r->tools[0].shift_mm.norm(), 1e-7);
+  // The rotation as stored (to rounding: Exp(0) times it).
+  EXPECT_LT(RotationErrorDeg(r->updated.base_from_sensor.rotation,
+                             calibration_.base_from_sensor.rotation),
+            1e-9);
+  const Session check = Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 3, w);
+  for (const Observation& o : check.observations) {
+    const Eigen::Vector3d predicted =
+        r->updated.base_from_sensor.Inverse() * (o.base_from_flange * r->updated.tools[0].offset);
+    EXPECT_LT((predicted - *o.tcp_in_sensor).norm(), 1e-7) << o.id;
+  }
+
+  // About u_B itself: no located TCP moves, nothing to see.
+  const Eigen::Vector3d about_u = 0.3 * kDegToRad * u_in_base.normalized();
+  const StatusOr<ToolCheckReport> none =
+      CheckTools(calibration_, Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 3, about_u));
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(none->sensor.verdict, "unchanged");
+  EXPECT_LT(none->sensor.chi2, 1e-8);
+  EXPECT_LT(none->tools[0].shift_mm.norm(), 1e-7);
+}
+
+// Spread over the sensor (the candidates' TCPs 10 mm about the centre, the
+// tool turned and tilted), the rotation's columns [u]x differ from locate to
+// locate and separate from the position's: the check tests all six sensor
+// directions and recovers a pure rotation exactly, with no position shift
+// and no tool shift.
+TEST_F(ToolCheckSimulatedTest, NoiseFreeSensorRotationWithSpreadIsRecoveredExactly) {
+  CheckPlanOptions plan_options;
+  targets_ = CheckCandidates(calibration_, calibration_.tools[0].offset, plan_options, 8);
+  const Eigen::Vector3d w = 0.3 * kDegToRad * Eigen::Vector3d(1.0, -2.0, 0.5).normalized();
+  const StatusOr<ToolCheckReport> r =
+      CheckTools(calibration_, Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 8, w));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->sensor.dof, 6);
+  ASSERT_TRUE(r->sensor.shift_rot_deg.has_value());
+  ASSERT_TRUE(r->sensor.shift_p_mm.has_value());
+  // The estimate's rotation vector composes on the left as the truth's does.
+  EXPECT_LT((*r->sensor.shift_rot_deg - w * kRadToDeg).norm(), 1e-6);
+  EXPECT_LT(r->sensor.shift_p_mm->norm(), 1e-6);
+  EXPECT_EQ(r->sensor.verdict, "moved");
+  EXPECT_LT(r->tools[0].shift_mm.norm(), 1e-6);
+  EXPECT_LT(
+      RotationErrorDeg(r->updated.base_from_sensor.rotation,
+                       Eigen::Quaterniond(ExpSO3(w) * truth_.base_from_sensor.RotationMatrix())),
+      1e-6);
 }
 
 TEST_F(ToolCheckSimulatedTest, PredictionIsTheCheckAtZeroShift) {
