@@ -36,7 +36,7 @@ DEFINE_string(tool, "", "Tool to export (default: the result's first tool).");
 DEFINE_int32(slot, 1, "Tool / base / user frame number the controller text writes (1-999).");
 DEFINE_string(calibration, "",
               "Stored calibration (beamcal-result) a check compares against, or a check plan "
-              "is made for (plan/simulate --plan=check).");
+              "is made for (plan, simulate and run with --plan=check).");
 DEFINE_double(tolerance_mm, 0.0,
               "A tool whose shift norm exceeds this is out of tolerance, mm (check; required).");
 DEFINE_double(alpha, 0.01, "Significance level of the check's tests (and of history's trend).");
