@@ -169,42 +169,18 @@ class CheckRun {
     return tcp_in_sensor.z() - clear_radius_ - options_.clearance_mm - kCheckShiftRoomMm;
   }
 
-  // As the procedure moves: the beams lowered below the tool where it is
-  // (as the calibration predicts it) and where it goes, then the crossing
-  // under the expected TCP, then the robot, whose reached pose is checked.
+  // As the procedure moves (ApproachPose): the beams lowered below the tool
+  // where it is (as the calibration predicts it) and where it goes, then the
+  // crossing under the expected TCP, then the robot.
   Status MoveTo(const CheckTarget& target) {
     const Eigen::Vector3d here =
         plan_.base_from_sensor.Inverse() * (cell_->FlangePose() * plan_.tcp_in_flange);
-    SensorAxes q = cell_->Axes();
-    q.z = std::max(std::min({Lowered(target.tcp_in_sensor), Lowered(here), q.z}),
-                   result_.session.sensor.travel.z.min);
-    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
-    q.x = target.tcp_in_sensor.x();
-    q.y = target.tcp_in_sensor.y();
-    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
-    BEAMCAL_RETURN_IF_ERROR(cell_->MoveFlange(target.base_from_flange)
-                                .WithPrefix("the cell refused the " + target.stage + " move"));
-    const Pose reached = cell_->FlangePose();
     BEAMCAL_RETURN_IF_ERROR(
-        CheckReachedPose(target.base_from_flange, reached, target.stage, options_));
-    flange_ = reached;
-    ExecutedStep step;
-    step.kind = ExecutedStep::Kind::kMoveFlange;
-    step.stage = target.stage;
-    step.flange = reached;
-    return Record(std::move(step));
-  }
-
-  Status MoveSensor(const SensorAxes& q, const std::string& stage) {
-    const SensorAxes now = cell_->Axes();
-    if (now.x == q.x && now.y == q.y && now.z == q.z && now.theta_deg == q.theta_deg)
-      return Status::Ok();
-    BEAMCAL_RETURN_IF_ERROR(cell_->MoveAxes(q).WithPrefix("sensor move before " + stage));
-    ExecutedStep step;
-    step.kind = ExecutedStep::Kind::kMoveSensor;
-    step.stage = stage;
-    step.axes = q;
-    return Record(std::move(step));
+        ApproachPose(cell_, std::min(Lowered(target.tcp_in_sensor), Lowered(here)),
+                     target.tcp_in_sensor.head<2>(), target.base_from_flange, target.stage,
+                     options_, [this](ExecutedStep step) { return Record(std::move(step)); }));
+    flange_ = cell_->FlangePose();
+    return Status::Ok();
   }
 
   Status Locate(const CheckTarget& target) {

@@ -74,6 +74,38 @@ Status CheckReachedPose(const Pose& commanded, const Pose& reached, const std::s
       Number(options.max_reached_error_deg) + " deg): stopping before the next move");
 }
 
+Status ApproachPose(Cell* cell, double beams_below, const Eigen::Vector2d& crossing_xy,
+                    const Pose& flange, const std::string& stage, const ProcedureOptions& options,
+                    const std::function<Status(ExecutedStep)>& record) {
+  auto move_sensor = [&](const SensorAxes& q) {
+    const SensorAxes now = cell->Axes();
+    if (now.x == q.x && now.y == q.y && now.z == q.z && now.theta_deg == q.theta_deg)
+      return Status::Ok();
+    BEAMCAL_RETURN_IF_ERROR(
+        cell->MoveAxes(q).WithPrefix("sensor move before the " + stage + " pose"));
+    ExecutedStep step;
+    step.kind = ExecutedStep::Kind::kMoveSensor;
+    step.stage = stage;
+    step.axes = q;
+    return record(std::move(step));
+  };
+  SensorAxes q = cell->Axes();
+  q.z = std::max(std::min(beams_below, q.z), cell->sensor().travel.z.min);
+  BEAMCAL_RETURN_IF_ERROR(move_sensor(q));
+  q.x = crossing_xy.x();
+  q.y = crossing_xy.y();
+  BEAMCAL_RETURN_IF_ERROR(move_sensor(q));
+  BEAMCAL_RETURN_IF_ERROR(
+      cell->MoveFlange(flange).WithPrefix("the cell refused the " + stage + " move"));
+  const Pose reached = cell->FlangePose();
+  BEAMCAL_RETURN_IF_ERROR(CheckReachedPose(flange, reached, stage, options));
+  ExecutedStep step;
+  step.kind = ExecutedStep::Kind::kMoveFlange;
+  step.stage = stage;
+  step.flange = reached;
+  return record(std::move(step));
+}
+
 Status CheckLoggedObservation(const Observation& logged, size_t index, const std::string& tool,
                               const Pose* commanded, const std::string& stage,
                               const ProcedureOptions& options) {
@@ -297,37 +329,13 @@ class Executor {
   // origin under the predicted TCP, and moves the flange; then checks that
   // the robot went where it was told.
   Status MoveTo(const PoseTarget& target, const Prediction& p) {
-    SensorAxes q = cell_->Axes();
     const Eigen::Vector3d here = model_.PredictTcp(cell_->FlangePose(), tool_);
-    const double z_low = std::min({LoweredZ(p), here.z() - radius_ - options_.clearance_mm, q.z});
-    q.z = std::max(z_low, result_.session.sensor.travel.z.min);
-    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
-    q.x = p.tcp.x();
-    q.y = p.tcp.y();
-    BEAMCAL_RETURN_IF_ERROR(MoveSensor(q, target.stage));
-    const Status moved = cell_->MoveFlange(target.flange);
-    if (!moved.ok()) return moved.WithPrefix("the cell refused the " + target.stage + " move");
-    const Pose reached = cell_->FlangePose();
-    BEAMCAL_RETURN_IF_ERROR(CheckReachedPose(target.flange, reached, target.stage, options_));
-    flange_ = reached;
-    ExecutedStep step;
-    step.kind = ExecutedStep::Kind::kMoveFlange;
-    step.stage = target.stage;
-    step.flange = reached;
-    return Record(std::move(step));
-  }
-
-  Status MoveSensor(const SensorAxes& q, const std::string& stage) {
-    const SensorAxes now = cell_->Axes();
-    if (now.x == q.x && now.y == q.y && now.z == q.z && now.theta_deg == q.theta_deg)
-      return Status::Ok();
     BEAMCAL_RETURN_IF_ERROR(
-        cell_->MoveAxes(q).WithPrefix("sensor move before the " + stage + " pose"));
-    ExecutedStep step;
-    step.kind = ExecutedStep::Kind::kMoveSensor;
-    step.stage = stage;
-    step.axes = q;
-    return Record(std::move(step));
+        ApproachPose(cell_, std::min(LoweredZ(p), here.z() - radius_ - options_.clearance_mm),
+                     p.tcp.head<2>(), target.flange, target.stage, options_,
+                     [this](ExecutedStep step) { return Record(std::move(step)); }));
+    flange_ = cell_->FlangePose();
+    return Status::Ok();
   }
 
   Status LocateAndRecord(const LocateRequest& request, const std::string& stage,

@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -149,6 +150,15 @@ class ProcedureObserver {
 //   same tolerance of the pose (the log is of another plan, options or cell).
 Status CheckReachedPose(const Pose& commanded, const Pose& reached, const std::string& stage,
                         const ProcedureOptions& options);
+// The approach to a robot pose, as every run on a cell makes it: the beam
+// plane lowered to `beams_below` (never raised, never below the travel's
+// lowest z), then the beams' crossing brought under `crossing_xy` (in {S}),
+// then the flange moved to `flange` and the reached pose checked
+// (CheckReachedPose). Every operation made is reported to `record` as its
+// step (kMoveSensor, kMoveFlange), and an error it returns stops there.
+Status ApproachPose(Cell* cell, double beams_below, const Eigen::Vector2d& crossing_xy,
+                    const Pose& flange, const std::string& stage, const ProcedureOptions& options,
+                    const std::function<Status(ExecutedStep)>& record);
 Status CheckLoggedObservation(const Observation& logged, size_t index, const std::string& tool,
                               const Pose* commanded, const std::string& stage,
                               const ProcedureOptions& options);

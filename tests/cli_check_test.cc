@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/session_io.h"
+#include "tests/check_util.h"
 #include "tests/test_util.h"
 
 namespace beamcal {
@@ -15,24 +16,8 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-class CliCheckTest : public ::testing::Test {
+class CliCheckTest : public CalibratedCellTest {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new std::string(MakeTempDir());
-    ASSERT_EQ(RunBeamcal("simulate --scenario=paper --plan=minimal --seed=3 --out=" +
-                         Path("cal_session.json"))
-                  .exit_code,
-              0);
-    ASSERT_EQ(
-        RunBeamcal("estimate --session=" + Path("cal_session.json") + " --out=" + Path("cal.json"))
-            .exit_code,
-        0);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-  }
-  static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
   static CommandOutput SimulateCheck(const std::string& name, const std::string& shifts) {
     return RunBeamcal("simulate --plan=check --scenario=paper --seed=11 --calibration=" +
                       Path("cal.json") + " " + shifts + " --out=" + Path(name));
@@ -42,9 +27,7 @@ class CliCheckTest : public ::testing::Test {
     return RunBeamcal("check --calibration=" + Path(calibration) + " --session=" + Path(session) +
                       " --tolerance-mm=0.2 " + extra);
   }
-  static std::string* dir_;
 };
-std::string* CliCheckTest::dir_ = nullptr;
 
 TEST_F(CliCheckTest, PlanSaysItsPowerAndTheSensor) {
   const CommandOutput r = RunBeamcal("plan --plan=check --calibration=" + Path("cal.json") +

@@ -13,6 +13,7 @@
 
 #include "core/result_io.h"
 #include "core/session_io.h"
+#include "tests/check_util.h"
 #include "tests/run_util.h"
 #include "tests/test_util.h"
 
@@ -37,26 +38,8 @@ std::vector<Observation> Observations(const std::string& path) {
   return s.ok() ? s->observations : std::vector<Observation>();
 }
 
-class RunCheckTest : public ::testing::Test {
+class RunCheckTest : public CalibratedCellTest {
  protected:
-  // The stored calibration: the paper cell calibrated with the minimal plan.
-  static void SetUpTestSuite() {
-    dir_ = new std::string(MakeTempDir());
-    ASSERT_EQ(RunBeamcal("simulate --scenario=paper --plan=minimal --seed=3 --out=" +
-                         Path("cal_session.json"))
-                  .exit_code,
-              0);
-    ASSERT_EQ(
-        RunBeamcal("estimate --session=" + Path("cal_session.json") + " --out=" + Path("cal.json"))
-            .exit_code,
-        0);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-  }
-  static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
-
   // A fresh run log: the header of the cell as sim-driver makes it.
   static std::string Header(const std::string& name, const std::string& cell = "") {
     const std::string log = Path(name);
@@ -75,10 +58,7 @@ class RunCheckTest : public ::testing::Test {
   }
 
   static Json Report(const std::string& name) { return Json::parse(ReadAll(Path(name))); }
-
-  static std::string* dir_;
 };
-std::string* RunCheckTest::dir_ = nullptr;
 
 TEST_F(RunCheckTest, AnUnchangedCellIsOkWithTheSessionOfSimulate) {
   const std::string simulated = Path("simulated.json");

@@ -163,6 +163,53 @@ TEST(ToolCheckAccuracyTest, TwoOrientationsAttributeTheShift) {
   EXPECT_GE(right_sensor, 0.95 * trials);
 }
 
+// The gate above with exactly two flange orientations (the plan's first two
+// targets: the tool upright, then tilted 20 deg about its TCP). They differ
+// by a rotation about one axis a_B, and a sensor shift along a_B moves every
+// located TCP as a tool shift along R_F^T a_B does (DESIGN.md, docs/CHECK.md):
+// the sensor is tested in the two directions normal to a_B only. So the gate
+// is kept for tool shifts in any direction and sensor shifts normal to a_B;
+// a sensor shift in a random direction is attributed rightly only as far as
+// its normal part shows (printed, not gated).
+TEST(ToolCheckAccuracyTest, ExactlyTwoOrientationsAttributeAllButTheAliasedDirection) {
+  std::mt19937_64 rng(1414141);
+  const int trials = 500;
+  int right_tool = 0, right_sensor = 0, right_random_sensor = 0;
+  for (int i = 0; i < trials; ++i) {
+    const Cell cell = Calibrate(&rng);
+    const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(true));
+    ASSERT_TRUE(plan.ok()) << plan.status().message();
+    ASSERT_GE(plan->targets.size(), 2u);
+    const std::vector<CheckTarget> two(plan->targets.begin(), plan->targets.begin() + 2);
+    const Eigen::Vector3d axis = LogSO3(two[1].base_from_flange.RotationMatrix() *
+                                        two[0].base_from_flange.RotationMatrix().transpose())
+                                     .normalized();
+    const Eigen::Vector3d tool_shift = 0.3 * RandomDirection(&rng);
+    Eigen::Vector3d normal = RandomDirection(&rng);
+    normal = 0.3 * (normal - normal.dot(axis) * axis).normalized();
+    const Eigen::Vector3d random_shift = 0.3 * RandomDirection(&rng);
+    const StatusOr<ToolCheckReport> tool = CheckTools(
+        cell.calibration, CheckSession(cell.truth, two, tool_shift, Eigen::Vector3d::Zero(), &rng));
+    const StatusOr<ToolCheckReport> sensor = CheckTools(
+        cell.calibration, CheckSession(cell.truth, two, Eigen::Vector3d::Zero(), normal, &rng));
+    const StatusOr<ToolCheckReport> random_sensor =
+        CheckTools(cell.calibration,
+                   CheckSession(cell.truth, two, Eigen::Vector3d::Zero(), random_shift, &rng));
+    ASSERT_TRUE(tool.ok() && sensor.ok() && random_sensor.ok());
+    ASSERT_EQ(tool->sensor.dof, 2);
+    right_tool += tool->sensor.verdict == "unchanged" && tool->tools[0].verdict != "unchanged";
+    right_sensor += sensor->sensor.verdict == "moved";
+    right_random_sensor += random_sensor->sensor.verdict == "moved";
+  }
+  std::printf(
+      "two orientations, 0.3 mm shifts attributed rightly: tool %.3f, sensor normal to the "
+      "rotation axis %.3f, sensor in a random direction %.3f\n",
+      double(right_tool) / trials, double(right_sensor) / trials,
+      double(right_random_sensor) / trials);
+  EXPECT_GE(right_tool, 0.95 * trials);
+  EXPECT_GE(right_sensor, 0.95 * trials);
+}
+
 TEST(ToolCheckAccuracyTest, UpdateThenCheckIsUnchangedAtTheExpectedRate) {
   std::mt19937_64 rng(14141414);
   const int trials = 1000;
