@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "glog/logging.h"
 #include "locate/locate.h"
@@ -202,12 +203,16 @@ class CheckRun {
     BEAMCAL_RETURN_IF_ERROR(Add(std::move(*o), target, std::move(step)));
     // Saved and reported first: then the gate, before the next move.
     const double off = (located.tcp_in_sensor - target.tcp_in_sensor).norm();
-    if (!(off <= kCheckShiftRoomMm))
-      return Status::Failed("the TCP was located " + std::to_string(off) +
-                            " mm from where the calibration puts it at " + target.stage +
-                            ", more than the " + std::to_string(kCheckShiftRoomMm) +
-                            " mm a check leaves room for: stopping before the next move (the "
-                            "tool or the sensor moved by more than a check measures; recalibrate)");
+    if (!(off <= kCheckShiftRoomMm)) {
+      char text[160];
+      std::snprintf(text, sizeof(text),
+                    "the TCP was located %.3f mm from where the calibration puts it at %s, more "
+                    "than the %g mm a check leaves room for",
+                    off, target.stage.c_str(), kCheckShiftRoomMm);
+      return Status::Failed(std::string(text) +
+                            ": stopping before the next move (the tool or the sensor moved by "
+                            "more than a check measures; recalibrate)");
+    }
     return Status::Ok();
   }
 

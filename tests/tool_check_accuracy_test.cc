@@ -167,10 +167,11 @@ TEST(ToolCheckAccuracyTest, TwoOrientationsAttributeTheShift) {
 // targets: the tool upright, then tilted 20 deg about its TCP). They differ
 // by a rotation about one axis a_B, and a sensor shift along a_B moves every
 // located TCP as a tool shift along R_F^T a_B does (DESIGN.md, docs/CHECK.md):
-// the sensor is tested in the two directions normal to a_B only. So the gate
-// is kept for tool shifts in any direction and sensor shifts normal to a_B;
-// a sensor shift in a random direction is attributed rightly only as far as
-// its normal part shows (printed, not gated).
+// the sensor is tested in the two directions normal to a_B only. So a
+// sensor shift is attributed rightly as far as its normal part shows: always
+// when it is normal to a_B, and for a random direction unless it lies in the
+// narrow cone about a_B where the normal part is within a few sigma of the
+// tested directions (the gate, 95%, holds for all three).
 TEST(ToolCheckAccuracyTest, ExactlyTwoOrientationsAttributeAllButTheAliasedDirection) {
   std::mt19937_64 rng(1414141);
   const int trials = 500;
@@ -208,6 +209,7 @@ TEST(ToolCheckAccuracyTest, ExactlyTwoOrientationsAttributeAllButTheAliasedDirec
       double(right_random_sensor) / trials);
   EXPECT_GE(right_tool, 0.95 * trials);
   EXPECT_GE(right_sensor, 0.95 * trials);
+  EXPECT_GE(right_random_sensor, 0.95 * trials);
 }
 
 TEST(ToolCheckAccuracyTest, UpdateThenCheckIsUnchangedAtTheExpectedRate) {
