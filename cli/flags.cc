@@ -36,7 +36,7 @@ DEFINE_string(tool, "", "Tool to export (default: the result's first tool).");
 DEFINE_int32(slot, 1, "Tool / base / user frame number the controller text writes (1-999).");
 DEFINE_string(calibration, "",
               "Stored calibration (beamcal-result) a check compares against, or a check plan "
-              "is made for (plan/simulate --plan=check).");
+              "is made for (plan, simulate and run with --plan=check).");
 DEFINE_double(tolerance_mm, 0.0,
               "A tool whose shift norm exceeds this is out of tolerance, mm (check; required).");
 DEFINE_double(alpha, 0.01, "Significance level of the check's tests (and of history's trend).");
@@ -44,7 +44,8 @@ DEFINE_string(update, "",
               "Write the calibration with the tools' new offsets here (the sensor as stored "
               "unless it moved), atomically.");
 DEFINE_string(tool_shift, "0,0,0",
-              "simulate --plan=check: the tool's shift DX,DY,DZ in {F}, mm (a crash).");
+              "simulate --plan=check, sim-driver: the tool's shift DX,DY,DZ in {F}, mm (a "
+              "crash).");
 DEFINE_string(sensor_shift, "0,0,0",
-              "simulate --plan=check: the sensor's shift DX,DY,DZ in {B}, mm.");
+              "simulate --plan=check, sim-driver: the sensor's shift DX,DY,DZ in {B}, mm.");
 DEFINE_string(reports, "", "Folder of one cell's calibrations and check reports (history).");

@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -137,6 +138,30 @@ class ProcedureObserver {
   virtual ~ProcedureObserver() = default;
   virtual Status OnStep(const ExecutedStep& step, const ProcedureResult& so_far) = 0;
 };
+
+// The checks every run on a cell makes, shared by the calibration procedure
+// and the check plan (motions/check_plan.h):
+// - a flange move whose reached pose (as the cell reports it) is further than
+//   options.max_reached_error_mm / _deg from the commanded one is Failed,
+//   naming `stage` (stop before the next move);
+// - logged observation `index` of an interrupted run, replayed in place of a
+//   locate of `tool` at `commanded` (nullptr: anywhere, the blind start):
+//   InvalidInput unless it is of that tool, has a tcp_S and lies within the
+//   same tolerance of the pose (the log is of another plan, options or cell).
+Status CheckReachedPose(const Pose& commanded, const Pose& reached, const std::string& stage,
+                        const ProcedureOptions& options);
+// The approach to a robot pose, as every run on a cell makes it: the beam
+// plane lowered to `beams_below` (never raised, never below the travel's
+// lowest z), then the beams' crossing brought under `crossing_xy` (in {S}),
+// then the flange moved to `flange` and the reached pose checked
+// (CheckReachedPose). Every operation made is reported to `record` as its
+// step (kMoveSensor, kMoveFlange), and an error it returns stops there.
+Status ApproachPose(Cell* cell, double beams_below, const Eigen::Vector2d& crossing_xy,
+                    const Pose& flange, const std::string& stage, const ProcedureOptions& options,
+                    const std::function<Status(ExecutedStep)>& record);
+Status CheckLoggedObservation(const Observation& logged, size_t index, const std::string& tool,
+                              const Pose* commanded, const std::string& stage,
+                              const ProcedureOptions& options);
 
 // Runs `options.plan` on `cell`, starting where the cell is: the first tool
 // mounted, its TCP near the beam crossing. `session` is the session header
