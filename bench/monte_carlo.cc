@@ -249,8 +249,14 @@ MethodSummary Summarize(const std::vector<TrialRecord>& records) {
   s.locates /= n_all;
   s.cycle_time_s /= n_all;
   if (s.trials == 0) {
-    s.rmse_tool_mm = s.p95_tool_mm = s.max_tool_mm = s.crlb_rmse_tool_mm = s.ratio_to_bound =
-        s.nees_mean = s.median_time_us = std::nan("");
+    // No answers: every metric is missing (printed '-', an empty CSV field), not zero.
+    const double nan = std::nan("");
+    const Eigen::Vector3d nan3 = Eigen::Vector3d::Constant(nan);
+    s.rmse_tool_mm = s.mean_tool_mm = s.p95_tool_mm = s.max_tool_mm = s.rmse_rot_deg =
+        s.rmse_sensor_p_mm = s.crlb_rmse_tool_mm = s.ratio_to_bound = s.nees_mean = s.nees_dof =
+            s.median_time_us = nan;
+    s.rmse_tool_xyz_mm = s.rmse_tool_in_base_mm = s.mean_zxz_error_deg = s.rmse_zxz_error_deg =
+        nan3;
     return s;
   }
   const double n = s.trials;

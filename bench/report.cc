@@ -1,5 +1,6 @@
 #include "bench/report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +10,7 @@
 #include <sstream>
 
 #include "core/session_io.h"
+#include "sim/scenario.h"
 
 namespace beamcal {
 namespace {
@@ -264,18 +266,30 @@ Status ErrorCdfPlot(const BenchResult& r, const std::string& scenario, const fs:
   return RunGnuplot(dir, "error_cdf_" + scenario, plot + "\n");
 }
 
+// The points are the scenarios of the paper's cell without droplets: the
+// paper scenario and the noise sweep. A dotted vertical marks the paper's
+// noise level.
 Status RatioVsNoisePlot(const BenchResult& r, const std::vector<BenchScenario>& scenarios,
                         const fs::path& dir) {
   std::vector<const BenchScenario*> noise;
   for (const BenchScenario& s : scenarios)
-    if (s.name.rfind("noise-", 0) == 0) noise.push_back(&s);
+    if (s.name == "paper" || s.name.rfind("noise-", 0) == 0) noise.push_back(&s);
+  std::sort(noise.begin(), noise.end(), [](const BenchScenario* a, const BenchScenario* b) {
+    return a->sigma_edge < b->sigma_edge;
+  });
   if (noise.size() < 2) return Status::Ok();
   std::set<std::string> methods;
   for (const MethodSummary& s : r.summary) methods.insert(s.method);
+  const std::string paper = Csv(kPaperSigmaEdgeMm);
   std::string plot =
       "set terminal pngcairo size 900,600\nset output 'ratio_vs_noise.png'\nset logscale xy\n"
       "set xlabel 'sigma_{edge} (mm)'\nset ylabel 'tool RMSE / Cramer-Rao bound'\nset grid\n"
-      "set key top left\nset title 'Efficiency versus noise (paper scenario)'\nplot ";
+      "set key top left\nset title 'Efficiency versus noise (paper scenario)'\n"
+      "set arrow from " +
+      paper + ", graph 0 to " + paper +
+      ", graph 1 nohead dt 3 lw 2 lc rgb 'gray40'\n"
+      "set label \"the paper's noise\\nsigma_{edge} " +
+      paper + " mm\" at " + paper + ", graph 0.25 offset 1,0 tc rgb 'gray40'\nplot ";
   bool first = true;
   for (const std::string& m : methods) {
     std::ostringstream data;

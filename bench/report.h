@@ -25,7 +25,8 @@ std::string TrialsCsv(const BenchResult& result);
 
 // Writes summary.csv, trials.csv, report.md and the PNG plots into `dir`
 // (which must exist): error_cdf_<scenario>.png per scenario,
-// ratio_vs_noise.png when there are scenarios of several noise levels,
+// ratio_vs_noise.png when the paper scenario and the noise sweep give two
+// noise levels or more,
 // fig12_arc_sweep.png when `arc_sweep` is not empty. Plots need gnuplot;
 // without it the files but the PNGs are written and the status says so.
 Status WriteBenchOutputs(const BenchResult& result, const std::vector<BenchScenario>& scenarios,

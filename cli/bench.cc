@@ -1,7 +1,10 @@
-// beamcal bench --scenario=paper|random|all --trials=N --seed=S --out=DIR
+// beamcal bench --scenario=NAME[,NAME...] --trials=N --seed=S --out=DIR
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
+#include <set>
+#include <sstream>
 
 #include "bench/arc_sweep.h"
 #include "bench/monte_carlo.h"
@@ -33,6 +36,56 @@ BenchScenario Scenario(const std::string& name, const std::string& cell, PlanKin
   return s;
 }
 
+// The names --scenario takes, in the order they run; "all" is every one.
+// "noise" is the noise sweep (two scenarios of the paper's cell), "arc-sweep"
+// the paper's Fig. 12 experiment (circle fits only, no sessions).
+const std::vector<std::string> kBenchNames = {"paper",          "noise",    "arc-sweep", "random",
+                                              "random-minimal", "spurious", "all"};
+
+std::string JoinNames() {
+  std::string names;
+  for (const std::string& n : kBenchNames) names += (names.empty() ? "" : ", ") + n;
+  return names;
+}
+
+// The comma-separated --scenario list as a set of names ("all" expanded).
+StatusOr<std::set<std::string>> ParseScenarioList(const std::string& list) {
+  std::set<std::string> chosen;
+  std::stringstream in(list);
+  for (std::string name; std::getline(in, name, ',');) {
+    if (std::find(kBenchNames.begin(), kBenchNames.end(), name) == kBenchNames.end())
+      return Status::InvalidInput("--scenario: \"" + name + "\" is not one of " + JoinNames() +
+                                  " (or a comma-separated list of them)");
+    if (name == "all")
+      chosen.insert(kBenchNames.begin(), kBenchNames.end() - 1);
+    else
+      chosen.insert(name);
+  }
+  if (chosen.empty()) return Status::InvalidInput("--scenario: empty; one of " + JoinNames());
+  return chosen;
+}
+
+// The Monte Carlo scenarios among `chosen`, with `n` trials each; the noise
+// sweep only draws a curve, so it needs fewer trials than the scenarios whose
+// tails are reported.
+std::vector<BenchScenario> Scenarios(const std::set<std::string>& chosen, int n) {
+  const int sweep = std::min(n, 1000);
+  std::vector<BenchScenario> scenarios;
+  if (chosen.count("paper"))
+    scenarios.push_back(Scenario("paper", "paper", PlanKind::kPaper, kPaperSigmaEdgeMm, 0.0, n));
+  if (chosen.count("noise")) {
+    scenarios.push_back(Scenario("noise-0.003", "paper", PlanKind::kPaper, 0.003, 0.0, sweep));
+    scenarios.push_back(Scenario("noise-0.03", "paper", PlanKind::kPaper, 0.03, 0.0, sweep));
+  }
+  if (chosen.count("random"))
+    scenarios.push_back(Scenario("random", "random", PlanKind::kPaper, 0.01, 0.0, n));
+  if (chosen.count("random-minimal"))
+    scenarios.push_back(Scenario("random-minimal", "random", PlanKind::kMinimal, 0.01, 0.0, n));
+  if (chosen.count("spurious"))
+    scenarios.push_back(Scenario("spurious", "paper", PlanKind::kPaper, 0.01, 0.05, n));
+  return scenarios;
+}
+
 }  // namespace
 
 int RunBench() {
@@ -42,31 +95,14 @@ int RunBench() {
   if (FLAGS_trials < 1 || FLAGS_trials > 10000000)
     return Fail(Status::InvalidInput("--trials: 1 to 10000000"));
   if (FLAGS_threads < 0) return Fail(Status::InvalidInput("--threads: 0 (all cores) or more"));
-  const std::string which = FLAGS_scenario;
-  if (which != "paper" && which != "random" && which != "all")
-    return Fail(
-        Status::InvalidInput("--scenario: \"" + which + "\" is not one of paper, random, all"));
+  const StatusOr<std::set<std::string>> chosen = ParseScenarioList(FLAGS_scenario);
+  if (!chosen.ok()) return Fail(chosen.status());
   std::error_code ec;
   if (std::filesystem::exists(FLAGS_out, ec) && !std::filesystem::is_directory(FLAGS_out, ec))
     return Fail(Status::InvalidInput("--out=" + FLAGS_out + " is a file; bench writes a folder"));
 
-  // The noise sweep only draws a curve: it needs fewer trials than the
-  // scenarios whose tails are reported.
   const int n = FLAGS_trials;
-  const int sweep = std::min(n, 1000);
-  std::vector<BenchScenario> scenarios;
-  if (which == "paper" || which == "all") {
-    scenarios.push_back(Scenario("paper", "paper", PlanKind::kPaper, 0.01, 0.0, n));
-    scenarios.push_back(Scenario("noise-0.003", "paper", PlanKind::kPaper, 0.003, 0.0, sweep));
-    scenarios.push_back(Scenario("noise-0.03", "paper", PlanKind::kPaper, 0.03, 0.0, sweep));
-  }
-  if (which == "random" || which == "all") {
-    scenarios.push_back(Scenario("random", "random", PlanKind::kPaper, 0.01, 0.0, n));
-    scenarios.push_back(Scenario("random-minimal", "random", PlanKind::kMinimal, 0.01, 0.0, n));
-  }
-  if (which == "all")
-    scenarios.push_back(Scenario("spurious", "paper", PlanKind::kPaper, 0.01, 0.05, n));
-
+  const std::vector<BenchScenario> scenarios = Scenarios(*chosen, n);
   BenchOptions options;
   options.trials = n;
   options.seed = FLAGS_seed;
@@ -86,13 +122,13 @@ int RunBench() {
   const BenchResult result = RunBench(scenarios, options);
 
   std::vector<ArcSweepRow> arc;
-  if (which == "paper" || which == "all") {
+  if (chosen->count("arc-sweep")) {
     ArcSweepOptions a;
     a.trials = std::max(n, 1000);
     a.seed = FLAGS_seed;
     a.threads = FLAGS_threads;
     // The planar sigma of a located TCP at sigma_edge 0.01 mm.
-    a.sigma_mm = PredictedTcpSigma(PaperScenario().sensor, 0.01, false).x();
+    a.sigma_mm = PredictedTcpSigma(PaperScenario().sensor, kPaperSigmaEdgeMm, false).x();
     if (const Status checked = a.Check(); !checked.ok()) return Fail(checked);
     arc = RunArcSweep(a);
   }

@@ -65,7 +65,12 @@ const std::vector<Command>& Commands() {
        "DIR/summary.csv, DIR/trials.csv, DIR/report.md and PNG plots.",
        {"scenario", "trials", "seed", "threads", "plots", "out"},
        RunBench,
-       {{"out", "Output folder (created)."}}},
+       {{"scenario",
+         "Comma-separated list: paper (the paper's cell and plan), noise (the paper's cell at "
+         "sigma_edge 0.003 and 0.03 mm, at most 1000 trials), arc-sweep (the paper's Fig. 12: "
+         "circle fits of one arc per radius, at least 1000 trials), random, random-minimal (random "
+         "cells, the paper's and the minimal plan), spurious (droplets); all: every one."},
+        {"out", "Output folder (created)."}}},
       {"export",
        "Writes a result's tool offset as the controller's tool data and the sensor frame H_S^B "
        "as its user/base frame, in the controller's syntax (kuka, abb, fanuc, yaskawa, ur) or "

@@ -40,7 +40,9 @@ struct Scenario {
 // (0.05, 0.08, 30) deg; t^B = (188.426, 233.443, -288.541) mm at the start
 // orientation (flange z down, R_F^B = Rx(180 deg)), so t = (188.426, -233.443,
 // 288.541) in {F}. One tool "torch" of radius 0.6 mm; beams at 45 and 135 deg.
-Scenario PaperScenario(double sigma_edge = 0.01);
+// The paper's edge noise, 0.03 mm, read as 3 sigma.
+inline constexpr double kPaperSigmaEdgeMm = 0.01;
+Scenario PaperScenario(double sigma_edge = kPaperSigmaEdgeMm);
 
 // A random cell: sensor tilted up to 1.5 deg with any yaw, placed within
 // +-100 mm of (600, 150, 250); one tool 150-450 mm long leaning up to 45 deg

@@ -325,7 +325,10 @@ TEST_F(CliBadInputTest, BadFlagValuesOfEveryCommand) {
       {"bench --trials=0", "--trials: 1 to 10000000"},
       {"bench --trials=99999999999", "bad value \"99999999999\" for --trials (int32)"},
       {"bench --threads=-3", "--threads: 0 (all cores) or more"},
-      {"bench --scenario=moon", "--scenario: \"moon\" is not one of paper, random, all"},
+      {"bench --scenario=moon",
+       "--scenario: \"moon\" is not one of paper, noise, arc-sweep, random, random-minimal, "
+       "spurious, all"},
+      {"bench --scenario=paper,,noise", "--scenario: \"\" is not one of paper"},
       {"bench --plots=maybe", "bad value \"maybe\" for --plots (bool)"},
   };
   for (const auto& [args, fragment] : bench_cases)
