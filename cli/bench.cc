@@ -57,7 +57,7 @@ StatusOr<std::set<std::string>> ParseScenarioList(const std::string& list) {
       return Status::InvalidInput("--scenario: \"" + name + "\" is not one of " + JoinNames() +
                                   " (or a comma-separated list of them)");
     if (name == "all")
-      chosen.insert(kBenchNames.begin(), kBenchNames.end() - 1);
+      chosen.insert(kBenchNames.begin(), kBenchNames.end() - 1);  // Every name but "all".
     else
       chosen.insert(name);
   }

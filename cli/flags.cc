@@ -15,7 +15,7 @@ DEFINE_bool(allow_partial, false,
 DEFINE_bool(estimate_radius, false,
             "Estimate each tool's ball radius from the edges (joint-edges).");
 DEFINE_int32(threads, 0, "Worker threads for several sessions or trials (0: all cores).");
-DEFINE_string(scenario, "paper", "paper | random (bench: paper | random | all).");
+DEFINE_string(scenario, "paper", "paper | random (bench: a list of names, see bench --help).");
 DEFINE_string(plan, "paper", "paper | minimal | check (the shortest check against --calibration).");
 DEFINE_uint64(seed, 1, "Seed of the random generator.");
 DEFINE_double(sigma_edge, 0.01, "1-sigma of one edge position, mm (0: noise-free).");
