@@ -53,6 +53,7 @@ StatusOr<ToolCheckOptions> OptionsFromFlags() {
   options.alpha = FLAGS_alpha;
   options.calibration_name = FLAGS_calibration;
   options.session_name = FLAGS_session;
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
   return options;
 }
 

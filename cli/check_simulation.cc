@@ -74,6 +74,7 @@ StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   // a plan for sigma 0 would need no locates.
   const double sigma_edge = FLAGS_sigma_edge > 0.0 ? FLAGS_sigma_edge : 0.01;
   p.options.sigma_tcp = PredictedTcpSigma(p.scenario.sensor, sigma_edge, FLAGS_two_way);
+  BEAMCAL_RETURN_IF_ERROR(p.options.Check());
   StatusOr<CheckPlan> plan = PlanCheck(*calibration, p.options);
   if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
   p.plan = *plan;

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "ceres/normal_prior.h"
+#include "core/option_check.h"
 #include "estimator/chi_square.h"
 #include "estimator/edge_points.h"
 #include "estimator/tool_check_advice.h"
@@ -28,10 +29,16 @@ ToolCheckOptions::ToolCheckOptions() {
   solver.logging_type = ceres::SILENT;
 }
 
-bool ToolCheckOptions::Check() const {
-  std::string error;
-  return tolerance_mm > 0.0 && std::isfinite(tolerance_mm) && alpha > 0.0 && alpha < 1.0 &&
-         rank_tolerance > 0.0 && rank_tolerance < 1.0 && solver.IsValid(&error);
+Status ToolCheckOptions::Check() const {
+  std::string solver_error;
+  return OptionCheck("ToolCheckOptions")
+      .Greater("tolerance_mm", tolerance_mm, 0.0)
+      .That(std::isfinite(tolerance_mm), "tolerance_mm", "must be finite")
+      .Greater("alpha", alpha, 0.0)
+      .Less("alpha", alpha, 1.0)
+      .Greater("rank_tolerance", rank_tolerance, 0.0)
+      .Less("rank_tolerance", rank_tolerance, 1.0)
+      .That(solver.IsValid(&solver_error), "solver", solver_error);
 }
 
 namespace {
@@ -467,7 +474,7 @@ std::vector<ToolShiftResult> ToolShifts(const CheckInput& in, const CheckProblem
 
 StatusOr<ToolCheckReport> CheckTools(const CalibrationResult& calibration, const Session& check,
                                      const ToolCheckOptions& options) {
-  CHECK(options.Check());
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
   StatusOr<CheckInput> input = ReadCheckInput(calibration, check, true, options);
   if (!input.ok()) return input.status();
   CheckInput& in = *input;
@@ -510,7 +517,7 @@ StatusOr<ToolCheckPrediction> PredictToolCheck(const CalibrationResult& calibrat
                                                const Session& check,
                                                const Eigen::Vector3d& sigma_tcp,
                                                const ToolCheckOptions& options) {
-  CHECK(options.Check());
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
   StatusOr<CheckInput> input = ReadCheckInput(calibration, check, false, options);
   if (!input.ok()) return input.status();
   CheckInput& in = *input;

@@ -38,7 +38,8 @@ struct ToolCheckOptions {
   std::string session_name = "check session";
 
   ToolCheckOptions();
-  bool Check() const;
+  // InvalidInput naming the first field out of its bounds.
+  Status Check() const;
 };
 
 struct ToolShiftResult {
@@ -82,10 +83,10 @@ struct ToolCheckReport {
   CalibrationResult updated;
 };
 
-// Fails with InvalidInput for a check session whose tools are not in the
-// calibration or whose observations have no located TCP, and with
-// Unobservable when the calibration does not determine the sensor or a
-// checked tool (its covariance entries are null).
+// Fails with InvalidInput for options that fail their Check(), a check
+// session whose tools are not in the calibration or whose observations have
+// no located TCP, and with Unobservable when the calibration does not
+// determine the sensor or a checked tool (its covariance entries are null).
 StatusOr<ToolCheckReport> CheckTools(const CalibrationResult& calibration, const Session& check,
                                      const ToolCheckOptions& options = ToolCheckOptions());
 
@@ -107,6 +108,7 @@ struct ToolCheckPrediction {
 
 // The observations need flange poses and tools only (their tcp_S, if any, is
 // ignored; the prediction uses the calibration's). sigma_tcp: per axis of {S}.
+// Fails as CheckTools does.
 StatusOr<ToolCheckPrediction> PredictToolCheck(
     const CalibrationResult& calibration, const Session& check, const Eigen::Vector3d& sigma_tcp,
     const ToolCheckOptions& options = ToolCheckOptions());

@@ -2,15 +2,28 @@
 
 #include <cmath>
 
+#include "core/option_check.h"
 #include "locate/locate.h"
 
 namespace beamcal {
 
-bool CheckPlanOptions::Check() const {
-  return detect_mm > 0.0 && power > 0.0 && power < 1.0 && alpha > 0.0 && alpha < 1.0 &&
-         max_locates >= 1 && spread_mm >= 0.0 && tilt_deg >= 0.0 && tilt_deg < 80.0 &&
-         (sigma_tcp.array() > 0.0).all() && move_s >= 0.0 && locate_s >= 0.0 &&
-         tcp_in_sensor.allFinite();
+Status CheckPlanOptions::Check() const {
+  return OptionCheck("CheckPlanOptions")
+      .Greater("detect_mm", detect_mm, 0.0)
+      .Greater("power", power, 0.0)
+      .Less("power", power, 1.0)
+      .Greater("alpha", alpha, 0.0)
+      .Less("alpha", alpha, 1.0)
+      .AtLeast("max_locates", max_locates, 1)
+      .That(tcp_in_sensor.allFinite(), "tcp_in_sensor", "must be finite")
+      .AtLeast("spread_mm", spread_mm, 0.0)
+      .AtLeast("tilt_deg", tilt_deg, 0.0)
+      .Less("tilt_deg", tilt_deg, 80.0)
+      .Greater("sigma_tcp[0]", sigma_tcp[0], 0.0)
+      .Greater("sigma_tcp[1]", sigma_tcp[1], 0.0)
+      .Greater("sigma_tcp[2]", sigma_tcp[2], 0.0)
+      .AtLeast("move_s", move_s, 0.0)
+      .AtLeast("locate_s", locate_s, 0.0);
 }
 
 std::vector<CheckTarget> CheckCandidates(const CalibrationResult& calibration,
@@ -72,7 +85,7 @@ Session CheckPlanSession(const CalibrationResult& calibration, const SensorSpec&
 
 StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
                               const CheckPlanOptions& options) {
-  CHECK(options.Check());
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
   if (calibration.tools.empty()) return Status::InvalidInput("tools: the calibration has none");
   const ToolResult* tool = &calibration.tools.front();
   if (!options.tool.empty()) {

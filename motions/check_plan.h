@@ -35,7 +35,8 @@ struct CheckPlanOptions {
   double move_s = 2.0;
   double locate_s = 6.0;
 
-  bool Check() const;
+  // InvalidInput naming the first field out of its bounds.
+  Status Check() const;
 };
 
 struct CheckTarget {
@@ -64,6 +65,8 @@ std::vector<CheckTarget> CheckCandidates(const CalibrationResult& calibration,
 
 // The shortest prefix of the candidates that meets the power (and separates
 // the sensor if asked); the longest considered if none does (met = false).
+// Fails with InvalidInput for options that fail their Check(), or as
+// PredictToolCheck does.
 StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
                               const CheckPlanOptions& options);
 

@@ -18,6 +18,8 @@
 #include "estimator/linear_initializer.h"
 #include "estimator/motion_analysis.h"
 #include "estimator/observability.h"
+#include "estimator/tool_check.h"
+#include "motions/check_plan.h"
 #include "motions/planning_model.h"
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
@@ -60,6 +62,8 @@ TEST(OptionCheckTest, DefaultsPass) {
   EXPECT_TRUE(SimulationOptions().Check().ok());
   EXPECT_TRUE(BenchOptions().Check().ok());
   EXPECT_TRUE(ArcSweepOptions().Check().ok());
+  EXPECT_TRUE(ToolCheckOptions().Check().ok());
+  EXPECT_TRUE(CheckPlanOptions().Check().ok());
 }
 
 TEST(OptionCheckTest, EachStructNamesItsFailingField) {
@@ -129,6 +133,61 @@ TEST(OptionCheckTest, EachStructNamesItsFailingField) {
   ExpectRefused(arc.Check(), "ArcSweepOptions.points: 2 is not >= 3");
 }
 
+// Each bound of the check's options, one field spoiled at a time (the
+// message as the CLI passes it on).
+template <typename Options>
+struct Spoiled {
+  void (*spoil)(Options*);
+  std::string expected;
+};
+
+template <typename Options>
+void ExpectEachRefused(const std::vector<Spoiled<Options>>& cases) {
+  for (const Spoiled<Options>& c : cases) {
+    Options options;
+    c.spoil(&options);
+    const Status status = options.Check();
+    EXPECT_EQ(status.code(), StatusCode::kInvalidInput) << c.expected;
+    EXPECT_EQ(status.message().substr(0, c.expected.size()), c.expected) << status.message();
+  }
+}
+
+TEST(OptionCheckTest, ToolCheckOptionsNameEachBound) {
+  using O = ToolCheckOptions;
+  ExpectEachRefused<O>({
+      {[](O* o) { o->tolerance_mm = 0.0; }, "ToolCheckOptions.tolerance_mm: 0 is not > 0"},
+      {[](O* o) { o->tolerance_mm = kNaN; }, "ToolCheckOptions.tolerance_mm: nan is not > 0"},
+      {[](O* o) { o->tolerance_mm = std::numeric_limits<double>::infinity(); },
+       "ToolCheckOptions.tolerance_mm: must be finite"},
+      {[](O* o) { o->alpha = 0.0; }, "ToolCheckOptions.alpha: 0 is not > 0"},
+      {[](O* o) { o->alpha = 1.0; }, "ToolCheckOptions.alpha: 1 is not < 1"},
+      {[](O* o) { o->rank_tolerance = 0.0; }, "ToolCheckOptions.rank_tolerance: 0 is not > 0"},
+      {[](O* o) { o->rank_tolerance = 1.0; }, "ToolCheckOptions.rank_tolerance: 1 is not < 1"},
+      {[](O* o) { o->solver.max_num_iterations = -1; }, "ToolCheckOptions.solver: "},
+  });
+}
+
+TEST(OptionCheckTest, CheckPlanOptionsNameEachBound) {
+  using O = CheckPlanOptions;
+  ExpectEachRefused<O>({
+      {[](O* o) { o->detect_mm = 0.0; }, "CheckPlanOptions.detect_mm: 0 is not > 0"},
+      {[](O* o) { o->power = 0.0; }, "CheckPlanOptions.power: 0 is not > 0"},
+      {[](O* o) { o->power = 1.0; }, "CheckPlanOptions.power: 1 is not < 1"},
+      {[](O* o) { o->alpha = -0.01; }, "CheckPlanOptions.alpha: -0.01 is not > 0"},
+      {[](O* o) { o->alpha = 1.0; }, "CheckPlanOptions.alpha: 1 is not < 1"},
+      {[](O* o) { o->max_locates = 0; }, "CheckPlanOptions.max_locates: 0 is not >= 1"},
+      {[](O* o) { o->tcp_in_sensor.y() = kNaN; }, "CheckPlanOptions.tcp_in_sensor: must be finite"},
+      {[](O* o) { o->spread_mm = -1.0; }, "CheckPlanOptions.spread_mm: -1 is not >= 0"},
+      {[](O* o) { o->tilt_deg = -1.0; }, "CheckPlanOptions.tilt_deg: -1 is not >= 0"},
+      {[](O* o) { o->tilt_deg = 80.0; }, "CheckPlanOptions.tilt_deg: 80 is not < 80"},
+      {[](O* o) { o->sigma_tcp.x() = 0.0; }, "CheckPlanOptions.sigma_tcp[0]: 0 is not > 0"},
+      {[](O* o) { o->sigma_tcp.y() = -1.0; }, "CheckPlanOptions.sigma_tcp[1]: -1 is not > 0"},
+      {[](O* o) { o->sigma_tcp.z() = kNaN; }, "CheckPlanOptions.sigma_tcp[2]: nan is not > 0"},
+      {[](O* o) { o->move_s = -1.0; }, "CheckPlanOptions.move_s: -1 is not >= 0"},
+      {[](O* o) { o->locate_s = -2.0; }, "CheckPlanOptions.locate_s: -2 is not >= 0"},
+  });
+}
+
 // The entry points that return a Status pass their options' message on.
 TEST(OptionCheckTest, EntryPointsPassTheMessageOn) {
   CircleFitOptions fit;
@@ -163,6 +222,21 @@ TEST(OptionCheckTest, EntryPointsPassTheMessageOn) {
   cell.latency_s = -1.0;
   ExpectRefused(SimulatedCell::Create(paper, cell, &rng).status(),
                 "simulated cell: SimulatedCellOptions.latency_s: -1 is not >= 0");
+
+  // The check's entry points refuse their options before reading anything
+  // (they used to abort on a CHECK).
+  ToolCheckOptions check;
+  check.alpha = 2.0;
+  ExpectRefused(CheckTools(CalibrationResult(), session, check).status(),
+                "ToolCheckOptions.alpha: 2 is not < 1");
+  ExpectRefused(
+      PredictToolCheck(CalibrationResult(), session, Eigen::Vector3d::Constant(0.01), check)
+          .status(),
+      "ToolCheckOptions.alpha: 2 is not < 1");
+  CheckPlanOptions plan;
+  plan.power = 1.5;
+  ExpectRefused(PlanCheck(CalibrationResult(), plan).status(),
+                "CheckPlanOptions.power: 1.5 is not < 1");
 }
 
 }  // namespace
