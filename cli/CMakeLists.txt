@@ -7,7 +7,7 @@ add_custom_target(beamcal_version
   BYPRODUCTS ${version_source}
   VERBATIM)
 
-add_executable(beamcal main.cc bench.cc check.cc check_report.cc check_simulation.cc command_line.cc
+add_executable(beamcal main.cc bench.cc check.cc check_simulation.cc command_line.cc
   demo.cc estimate.cc export.cc flags.cc format_util.cc history.cc output.cc provenance.cc run.cc
   sim_driver.cc simulate.cc summary.cc validate.cc ${version_source})
 add_dependencies(beamcal beamcal_version)

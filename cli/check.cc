@@ -4,11 +4,12 @@
 #include <filesystem>
 #include <iostream>
 
-#include "cli/check_report.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
+#include "cli/provenance.h"
 #include "core/session_io.h"
 #include "core/sha256.h"
+#include "estimator/check_report.h"
 #include "estimator/tool_check.h"
 
 namespace beamcal::cli {

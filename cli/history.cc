@@ -14,11 +14,11 @@
 #include <sstream>
 
 #include "bench/report.h"
-#include "cli/check_report.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
 #include "core/session_io.h"
+#include "estimator/check_report.h"
 #include "estimator/tool_check_drift.h"
 
 namespace beamcal::cli {

@@ -25,15 +25,6 @@ std::string ShellQuoted(const std::string& arg) {
   return quoted + "'";
 }
 
-std::string UtcNow() {
-  const std::time_t now = std::time(nullptr);
-  std::tm utc{};
-  gmtime_r(&now, &utc);
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", &utc);
-  return text;
-}
-
 }  // namespace
 
 void SetCommandLine(int argc, char** argv) {
@@ -44,6 +35,15 @@ void SetCommandLine(int argc, char** argv) {
 }
 
 const std::string& CommandLineText() { return StoredCommandLine(); }
+
+std::string UtcNow() {
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char text[32];
+  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", &utc);
+  return text;
+}
 
 StatusOr<Provenance> MakeProvenance(const std::string& session_path) {
   Provenance p;

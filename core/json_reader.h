@@ -100,6 +100,15 @@ Status ExpectObject(const Json& v, const std::string& path, const Context& ctx);
 Status Member(const Json& obj, const char* key, bool required, const std::string& path,
               const Context& ctx, const Json** out);
 
+// obj[key], required, read by `read(value, path, ctx, out)`.
+template <typename T, typename Reader>
+Status Required(const Json& obj, const char* key, const std::string& path, const Context& ctx,
+                Reader read, T* out) {
+  const Json* m;
+  BEAMCAL_RETURN_IF_ERROR(Member(obj, key, true, path, ctx, &m));
+  return read(*m, Join(path, key), ctx, out);
+}
+
 // A finite number of at most kMaxMagnitude.
 Status Number(const Json& v, const std::string& path, const Context& ctx, double* out);
 Status PositiveNumber(const Json& v, const std::string& path, const Context& ctx, double* out);

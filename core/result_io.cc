@@ -26,6 +26,7 @@ using json::Number;
 using json::Optional;
 using json::ParseJson;
 using json::ReadPose;
+using json::Required;
 using json::String;
 using json::Strings;
 using json::Vec;
@@ -144,15 +145,6 @@ Status Object(const Json& obj, const char* key, const std::string& path, const C
               const Json** out) {
   BEAMCAL_RETURN_IF_ERROR(Member(obj, key, true, path, ctx, out));
   return ExpectObject(**out, Join(path, key), ctx);
-}
-
-// obj[key], required, read by `read(value, path, ctx, out)`.
-template <typename T, typename Reader>
-Status Required(const Json& obj, const char* key, const std::string& path, const Context& ctx,
-                Reader read, T* out) {
-  const Json* m;
-  BEAMCAL_RETURN_IF_ERROR(Member(obj, key, true, path, ctx, &m));
-  return read(*m, Join(path, key), ctx, out);
 }
 
 Status NonNegativeInt(const Json& v, const std::string& path, const Context& ctx, int* out) {

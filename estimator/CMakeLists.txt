@@ -1,6 +1,7 @@
 beamcal_add_library(estimator
   SOURCES
     calibration_problem.cc
+    check_report.cc
     chi_square.cc
     circle_fit.cc
     closed_form.cc

@@ -38,6 +38,10 @@ StatusOr<DriftTest> TestDrift(const std::vector<DriftPoint>& points,
     d.chi2 += d.slope_mm_per_day(k) * d.slope_mm_per_day(k) * stt;
     at_last(k) = ym + d.slope_mm_per_day(k) * (last - tm);
   }
+  // Sigmas near 0 against offsets far apart overflow the weights.
+  if (!std::isfinite(d.chi2))
+    return Status::InvalidInput(
+        "the checks' sigmas are too small for their offsets to fit a drift");
   d.p_value = ChiSquareSurvival(d.chi2, 3);
   d.drifting = d.p_value < alpha;
   // |c + b s| = tol for the smallest s >= 0, c the fitted offset now.

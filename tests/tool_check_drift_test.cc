@@ -49,5 +49,17 @@ TEST(ToolCheckDriftTest, FlatIsNoDriftAndTooFewIsRefused) {
                    .ok());
 }
 
+TEST(ToolCheckDriftTest, SigmasTooSmallForTheOffsetsAreRefused) {
+  // w = 1 / sigma^2 = 1e300 over 1e5 days overflows both sum w (t - tm)^2 and
+  // sum w (t - tm)(y - ym): the slope inf / inf and the chi-square NaN (which
+  // aborted in the chi-square survival function; a result or report with
+  // such sigmas reaches it through `history`).
+  const StatusOr<DriftTest> d =
+      TestDrift(Line(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), {0, 1e5, 2e5}, 1e-150),
+                Eigen::Vector3d::Zero(), 0.2, 0.01);
+  ASSERT_FALSE(d.ok());
+  EXPECT_EQ(d.status().code(), StatusCode::kInvalidInput) << d.status().message();
+}
+
 }  // namespace
 }  // namespace beamcal

@@ -1,7 +1,8 @@
 // The check report file (FORMAT.md, "Checking a tool": beamcal-check v1),
-// written by `beamcal check` and read by `beamcal history`.
-#ifndef BEAMCAL_CLI_CHECK_REPORT_H_
-#define BEAMCAL_CLI_CHECK_REPORT_H_
+// written by `beamcal check` and read by `beamcal history`; the reader is
+// fuzzed (fuzz/check_report_fuzzer.cc).
+#ifndef BEAMCAL_ESTIMATOR_CHECK_REPORT_H_
+#define BEAMCAL_ESTIMATOR_CHECK_REPORT_H_
 
 #include <Eigen/Core>
 #include <string>
@@ -10,7 +11,7 @@
 #include "core/status.h"
 #include "estimator/tool_check.h"
 
-namespace beamcal::cli {
+namespace beamcal {
 
 // Where the report came from (optional fields, docs/FORMAT_NOTES.md).
 struct CheckReportSource {
@@ -36,12 +37,11 @@ struct CheckReportEntry {
   std::vector<ToolEntry> tools;
 };
 
-// Fails (InvalidInput, naming the file and the field) on anything else.
+// Fails (InvalidInput, naming the file and the field's path) on a field
+// history uses that is missing, of another type, not finite, out of range
+// or not one of its values.
 StatusOr<CheckReportEntry> ParseCheckReport(const std::string& text, const std::string& name);
 
-// "2026-12-16T12:00:00Z" for now.
-std::string UtcNow();
+}  // namespace beamcal
 
-}  // namespace beamcal::cli
-
-#endif  // BEAMCAL_CLI_CHECK_REPORT_H_
+#endif  // BEAMCAL_ESTIMATOR_CHECK_REPORT_H_
