@@ -1,23 +1,40 @@
 // Writes the fuzzers' seed corpus (fuzz/corpus, docs/RELIABILITY.md,
 // "Fuzzing"): sessions of every kind the simulator, the bench and the tests
-// make, and the results every method gives on them.
-//   make_fuzz_corpus OUT_DIR       writes OUT_DIR/session/*.json and
-//                                  OUT_DIR/result/*.json
+// make, the results every method gives on them, the check reports of
+// `beamcal check` on one of them, and the sim driver's answers.
+//   make_fuzz_corpus OUT_DIR       writes OUT_DIR/session/*.json,
+//                                  OUT_DIR/result/*.json,
+//                                  OUT_DIR/check/*.json and
+//                                  OUT_DIR/driver/*.jsonl
 // Run by scripts/make_fuzz_corpus.sh. The hand-written sessions and the bad
 // cases are tests/data/good and tests/data/bad, which scripts/fuzz.sh adds.
+#include <signal.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <random>
+#include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "bench/paper_sequence.h"
 #include "bench/simulation.h"
 #include "core/session_io.h"
+#include "driver/cell_server.h"
+#include "driver/driver_cell.h"
+#include "estimator/check_report.h"
 #include "estimator/estimate.h"
+#include "fuzz/driver_conversation.h"
+#include "locate/locate.h"
+#include "motions/check_plan.h"
+#include "motions/procedure.h"
 #include "sim/scenario.h"
+#include "sim/simulated_cell.h"
 #include "sim/synthetic.h"
-#include "tests/paper_sequence.h"
 
 namespace beamcal {
 namespace {
@@ -126,6 +143,90 @@ bool Write(const std::string& path, const StatusOr<std::string>& text) {
   return written.ok();
 }
 
+// `beamcal check` of `calibration` (a result of `session`) on the
+// calibration's check plan, its TCPs located where the calibration predicts
+// them with the tool shifted by `shift_mm` (0.05 mm: changed, 0.5 mm: out of
+// tolerance): the report with its verdict.
+StatusOr<std::string> CheckReport(const CalibrationResult& calibration, const Session& session,
+                                  const Eigen::Vector3d& shift_mm) {
+  const ToolResult& tool = calibration.tools.front();
+  StatusOr<CheckPlan> plan = PlanCheck(calibration, CheckPlanOptions());
+  if (!plan.ok()) return plan.status();
+  Session check = CheckPlanSession(calibration, session.sensor, tool.name, plan->targets);
+  for (Observation& o : check.observations)
+    o.tcp_in_sensor =
+        calibration.base_from_sensor.Inverse() * (o.base_from_flange * (tool.offset + shift_mm));
+  StatusOr<ToolCheckReport> report = CheckTools(calibration, check);
+  if (!report.ok()) return report.status();
+  CheckReportSource source;
+  source.calibration_file = "calibration.json";
+  source.session_file = "check.json";
+  source.created_utc = "2026-12-16T12:00:00Z";
+  return CheckReportToJson(*report, source);
+}
+
+// The sim driver's answers (driver/cell_server.h, as `beamcal sim-driver`
+// gives them, with `fault` injected from request `fault_at` on) to a
+// DriverCell that `talk`s to it, one line each: what `beamcal run` reads.
+std::string DriverAnswers(const std::function<void(Cell*)>& talk, FaultKind fault, int fault_at) {
+  const Scenario paper = PaperScenario();
+  std::mt19937_64 rng(7);
+  StatusOr<std::unique_ptr<SimulatedCell>> sim =
+      SimulatedCell::Create(paper, SimulatedCellOptions(), &rng);
+  int to_driver[2], to_beamcal[2];
+  if (!sim.ok() || ::pipe(to_driver) != 0 || ::pipe(to_beamcal) != 0) return "";
+  CellServerOptions server;
+  server.mounted_tool = (*sim)->mounted_tool().name;
+  server.fault = fault;
+  server.fault_at = fault_at;
+  FdChannel served(to_driver[0], to_beamcal[1], /*owned=*/true, "beamcal");
+  std::thread driver([&] { ServeCell(sim->get(), &served, server).ok(); });
+  std::string answers;
+  DriverCellOptions options;
+  options.transcript = [&](int, bool sent, const std::string& line) {
+    if (!sent) answers += line + "\n";
+  };
+  {
+    Session header = paper.SessionSkeleton();
+    SetLocateNoise(false, LocateOptions(), &header);
+    StatusOr<std::unique_ptr<DriverCell>> cell = DriverCell::Connect(
+        std::make_unique<FdChannel>(to_beamcal[0], to_driver[1], /*owned=*/true, "sim driver"),
+        header, options);
+    if (cell.ok()) talk(cell->get());
+  }  // Bye, or (after a fault) the connection closed: the server ends either way.
+  driver.join();
+  return answers;
+}
+
+// The fuzzer's conversation and a whole run of the paper plan, each as the
+// sim driver answers it and with every fault it injects that leaves an
+// answer to read (not an exit, a closed output, a hang or a 17 MB line), at
+// the first request it applies to and from the sixth (a scan) on.
+int WriteDriverAnswers(const std::string& dir) {
+  ::signal(SIGPIPE, SIG_IGN);  // A fault ends the connection with answers unread.
+  const Scenario paper = PaperScenario();
+  const std::function<void(Cell*)> conversation = [&](Cell* cell) { Converse(paper, cell); };
+  const std::function<void(Cell*)> run = [&](Cell* cell) {
+    Session header = paper.SessionSkeleton();
+    SetLocateNoise(false, LocateOptions(), &header);
+    RunProcedure(cell, header, ProcedureOptions());
+  };
+  int files = Write(dir + "/run.jsonl", DriverAnswers(run, FaultKind::kNone, 1));
+  files += Write(dir + "/conversation.jsonl", DriverAnswers(conversation, FaultKind::kNone, 1));
+  std::set<std::string> written;
+  for (const auto& [kind, name] : FaultKindNames()) {
+    if (kind == FaultKind::kExit || kind == FaultKind::kClose || kind == FaultKind::kHang ||
+        kind == FaultKind::kHugeLine)
+      continue;
+    for (int at : {1, 6}) {
+      const std::string answers = DriverAnswers(conversation, kind, at);
+      if (written.insert(answers).second)
+        files += Write(dir + "/fault_" + name + "_" + std::to_string(at) + ".jsonl", answers);
+    }
+  }
+  return files;
+}
+
 // Bad cases made from a good file: each key in `keys` renamed (so the
 // member is missing and an unknown one present), a number made non-JSON or
 // out of range, and the text cut in half.
@@ -160,6 +261,8 @@ int main(int argc, char** argv) {
   const std::string dir = argv[1];
   std::filesystem::create_directories(dir + "/session");
   std::filesystem::create_directories(dir + "/result");
+  std::filesystem::create_directories(dir + "/check");
+  std::filesystem::create_directories(dir + "/driver");
   std::vector<Named> sessions = SimulatedSessions();
   for (Named& n : SyntheticSessions()) sessions.push_back(std::move(n));
   int files = 0;
@@ -187,6 +290,20 @@ int main(int argc, char** argv) {
                               {"format", "version", "method", "sensor", "sensor_sigma", "tools",
                                "offset", "sigma", "covariance", "order", "matrix", "residuals",
                                "count", "rms", "observability", "rank", "solver"});
+  // Check reports of each verdict on the joint result, and bad cases.
+  for (const auto& [name, shift] :
+       {std::pair<const char*, Eigen::Vector3d>{"unchanged", Eigen::Vector3d::Zero()},
+        {"changed", Eigen::Vector3d(0.05, 0.0, 0.0)},
+        {"out_of_tolerance", Eigen::Vector3d(0.0, 0.3, 0.4)}}) {
+    if (!joint.ok()) break;
+    const StatusOr<std::string> report = CheckReport(*joint, sessions.front().session, shift);
+    files += Write(dir + "/check/check_" + name + ".json", report);
+    if (report.ok() && shift.isZero())
+      files += WriteBadVariants(dir + "/check", "check", *report,
+                                {"format", "version", "created_utc", "verdict", "tolerance_mm",
+                                 "tools", "offset_now", "shift_sigma_mm"});
+  }
+  files += WriteDriverAnswers(dir + "/driver");
   std::cout << files << " files in " << dir << "\n";
   return 0;
 }

@@ -4,16 +4,19 @@
 #   scripts/fuzz.sh [SECONDS_PER_TARGET [TARGET...]]   (default 30, all targets)
 # The corpus: the hand-written sessions and every bad case (tests/data), the
 # sessions the simulator, the bench and the tests make and the results of
-# every method on them (fuzz/corpus/session, fuzz/corpus/result; made by
+# every method on them, check reports and the sim driver's answers
+# (fuzz/corpus/session, result, check, driver; made by
 # scripts/make_fuzz_corpus.sh), and the inputs of past findings
 # (fuzz/corpus/found). Every target gets all of it: a session is a bad
-# result and a result a bad session.
+# result, a result a bad check report, a report a bad driver answer.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 seconds=${1:-30}
 shift || true
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(session_reader_fuzzer estimate_fuzzer result_reader_fuzzer)
+[[ ${#targets[@]} -gt 0 ]] ||
+  targets=(session_reader_fuzzer estimate_fuzzer result_reader_fuzzer check_report_fuzzer
+    driver_answers_fuzzer)
 build="$root/build-fuzz"
 cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS=OFF -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
@@ -22,7 +25,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 for target in "${targets[@]}"; do
   mkdir -p "$work/$target" "$work/$target-artifacts"
-  cp "$root"/tests/data/good/*.json "$root"/tests/data/bad/*.json "$root"/fuzz/corpus/*/*.json \
+  cp "$root"/tests/data/good/*.json "$root"/tests/data/bad/*.json "$root"/fuzz/corpus/*/* \
     "$work/$target/"
   echo "fuzz: $target for ${seconds} s"
   # A crash, leak, timeout (10 s) or out-of-memory (2 GiB) is a finding and
