@@ -2,6 +2,9 @@
 # Builds the libFuzzer targets with clang (ASan + UBSan) and runs each for a
 # bounded time on a copy of the seed corpus. Fails on any finding.
 #   scripts/fuzz.sh [SECONDS_PER_TARGET [TARGET...]]   (default 30, all targets)
+# FUZZ_TIMEOUT_S (default 10): the wall-clock time one input may take; raise
+# it for a long run under nice -n 19 on a busy machine, where a large seed
+# waits for the CPU longer than it computes.
 # The corpus: the hand-written sessions and every bad case (tests/data), the
 # sessions the simulator, the bench and the tests make and the results of
 # every method on them, check reports and the sim driver's answers
@@ -12,6 +15,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 seconds=${1:-30}
+timeout=${FUZZ_TIMEOUT_S:-10}
 shift || true
 targets=("$@")
 [[ ${#targets[@]} -gt 0 ]] ||
@@ -28,10 +32,10 @@ for target in "${targets[@]}"; do
   cp "$root"/tests/data/good/*.json "$root"/tests/data/bad/*.json "$root"/fuzz/corpus/*/* \
     "$work/$target/"
   echo "fuzz: $target for ${seconds} s"
-  # A crash, leak, timeout (10 s) or out-of-memory (2 GiB) is a finding and
+  # A crash, leak, timeout or out-of-memory (2 GiB) is a finding and
   # makes libFuzzer exit non-zero.
   status=0
-  "$build/fuzz/$target" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+  "$build/fuzz/$target" -max_total_time="$seconds" -timeout="$timeout" -rss_limit_mb=2048 \
     -artifact_prefix="$work/$target-artifacts/" -print_final_stats=1 "$work/$target" \
     >"$work/$target.log" 2>&1 || status=$?
   grep -E "^(stat::number_of_executed_units|stat::peak_rss_mb|Done)|ERROR|SUMMARY" "$work/$target.log" || true
