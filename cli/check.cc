@@ -5,12 +5,12 @@
 #include <iostream>
 
 #include "cli/check_flags.h"
-#include "cli/check_report.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "cli/provenance.h"
 #include "core/session_io.h"
 #include "core/sha256.h"
+#include "estimator/check_report.h"
 #include "estimator/tool_check.h"
 
 namespace beamcal::cli {
@@ -57,6 +57,7 @@ StatusOr<ToolCheckOptions> ToolCheckOptionsFromFlags() {
   options.alpha = FLAGS_alpha;
   options.calibration_name = FLAGS_calibration;
   options.session_name = FLAGS_session;
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
   return options;
 }
 

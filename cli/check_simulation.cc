@@ -73,6 +73,7 @@ StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   p.options.tool = FLAGS_tool;
   p.options.alpha = FLAGS_alpha;
   p.options.sigma_tcp = CheckPlanSigma(p.scenario.sensor, FLAGS_two_way);
+  BEAMCAL_RETURN_IF_ERROR(p.options.Check());
   StatusOr<CheckPlan> plan = PlanCheck(*calibration, p.options);
   if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
   p.plan = *plan;
