@@ -17,6 +17,7 @@
 #include "cli/commands.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
+#include "cli/output.h"
 #include "cli/provenance.h"
 #include "cli/summary.h"
 #include "core/file_util.h"
@@ -35,6 +36,10 @@ DEFINE_double(driver_timeout_s, 120.0, "Longest wait for one answer of the drive
 
 namespace beamcal::cli {
 namespace {
+
+// Where the run's progress (steps, the driver transcript, the summary)
+// goes: stdout, unless the result itself goes there (--out=-).
+std::ostream& Progress() { return IsStdout(FLAGS_out) ? std::cerr : std::cout; }
 
 volatile std::sig_atomic_t g_stop_signal = 0;
 void OnStopSignal(int signal) { g_stop_signal = signal; }
@@ -77,22 +82,22 @@ class RunLog : public ProcedureObserver {
   RunLog(std::string path, bool check) : path_(std::move(path)), check_(check) {}
 
   Status OnStep(const ExecutedStep& step, const ProcedureResult& so_far) override {
-    std::cout << "  " << StepName(step.kind) << " (" << step.stage << ")";
+    Progress() << "  " << StepName(step.kind) << " (" << step.stage << ")";
     if (step.kind == ExecutedStep::Kind::kLocate) {
       const Observation& o = so_far.session.observations.back();
-      std::cout << " " << o.id << ": tcp_S " << Vec3(step.located_tcp, 4) << " mm"
-                << (step.replayed ? " (from " + path_ + ")" : "") << "; ";
+      Progress() << " " << o.id << ": tcp_S " << Vec3(step.located_tcp, 4) << " mm"
+                 << (step.replayed ? " (from " + path_ + ")" : "") << "; ";
       if (check_) {
-        std::cout << Fixed((step.located_tcp - step.predicted_tcp).norm(), 4)
-                  << " mm from where the calibration puts it";
+        Progress() << Fixed((step.located_tcp - step.predicted_tcp).norm(), 4)
+                   << " mm from where the calibration puts it";
       } else {
-        std::cout << "predicted p95 |dt| now "
-                  << (std::isfinite(step.predicted_tool_p95_mm)
-                          ? Fixed(step.predicted_tool_p95_mm, 4) + " mm"
-                          : std::string("not yet determined"));
+        Progress() << "predicted p95 |dt| now "
+                   << (std::isfinite(step.predicted_tool_p95_mm)
+                           ? Fixed(step.predicted_tool_p95_mm, 4) + " mm"
+                           : std::string("not yet determined"));
       }
     }
-    std::cout << std::endl;
+    Progress() << std::endl;
     if (step.kind == ExecutedStep::Kind::kLocate && !step.replayed) {
       const Status saved = WriteSessionFile(so_far.session, path_);
       if (!saved.ok())
@@ -210,7 +215,7 @@ StatusOr<std::unique_ptr<DriverCell>> ConnectCell(const RunSetup& setup) {
   DriverCellOptions cell_options;
   cell_options.timeout_s = FLAGS_driver_timeout_s;
   cell_options.transcript = [](int request, bool sent, const std::string& line) {
-    std::cout << (sent ? "-> " : "<- ") << request << " " << Shortened(line) << std::endl;
+    Progress() << (sent ? "-> " : "<- ") << request << " " << Shortened(line) << std::endl;
   };
   cell_options.stop_requested = [] { return g_stop_signal != 0; };
   StatusOr<std::unique_ptr<DriverCell>> cell =
@@ -231,9 +236,17 @@ int EstimateAndWrite(const RunSetup& setup, const Session& session) {
   StatusOr<Provenance> provenance = MakeProvenance(FLAGS_session);
   if (!provenance.ok()) return Fail(provenance.status());
   result->provenance = *provenance;
+  if (IsStdout(FLAGS_out)) {
+    // The result alone on stdout; the summary with the progress.
+    StatusOr<std::string> text = ResultToJson(*result);
+    const Status written = text.ok() ? WriteOut(FLAGS_out, *text) : text.status();
+    if (!written.ok()) return Fail(written);
+    Progress() << ResultSummary(FLAGS_session, *result);
+    return 0;
+  }
   const Status written = WriteResultFile(*result, FLAGS_out);
   if (!written.ok()) return Fail(written);
-  std::cout << ResultSummary(FLAGS_session, *result) << "wrote " << FLAGS_out << "\n";
+  Progress() << ResultSummary(FLAGS_session, *result) << "wrote " << FLAGS_out << "\n";
   return 0;
 }
 
@@ -245,10 +258,10 @@ int RunRun() {
   const Status prepared = Prepare(&setup);
   if (!prepared.ok()) return Fail(prepared);
   const size_t logged = setup.session.observations.size();
-  if (setup.check) std::cout << CheckPlanSummary(setup.plan, setup.plan_options);
-  std::cout << (logged == 0 ? "starting" : "resuming") << " the " << setup.PlanName() << " plan on "
-            << FLAGS_driver << " (" << FLAGS_session << ": " << logged << " observations)"
-            << std::endl;
+  if (setup.check) Progress() << CheckPlanSummary(setup.plan, setup.plan_options);
+  Progress() << (logged == 0 ? "starting" : "resuming") << " the " << setup.PlanName()
+             << " plan on " << FLAGS_driver << " (" << FLAGS_session << ": " << logged
+             << " observations)" << std::endl;
 
   InstallStopHandlers();
   StatusOr<std::unique_ptr<DriverCell>> cell = ConnectCell(setup);
@@ -268,15 +281,15 @@ int RunRun() {
               << run.status.message() << "\n";
     return run.status.exit_code();
   }
-  std::cout << "done: " << run.robot_poses << " robot poses, " << run.session.observations.size()
-            << " observations in " << FLAGS_session;
+  Progress() << "done: " << run.robot_poses << " robot poses, " << run.session.observations.size()
+             << " observations in " << FLAGS_session;
   if (setup.check) {
-    std::cout << std::endl;
+    Progress() << std::endl;
     // What `beamcal check` does, on the log as the run left it.
     return CheckAndReport(setup.check_options);
   }
-  std::cout << "; predicted p95 tool error " << Fixed(run.predicted_tool_p95_mm, 4) << " mm"
-            << std::endl;
+  Progress() << "; predicted p95 tool error " << Fixed(run.predicted_tool_p95_mm, 4) << " mm"
+             << std::endl;
   return EstimateAndWrite(setup, run.session);
 }
 

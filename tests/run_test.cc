@@ -79,6 +79,13 @@ TEST_F(RunTest, WritesTheSessionOfSimulateOverExecAndTcp) {
     EXPECT_NE(r.out.find("predicted p95 |dt| now"), std::string::npos);
     EXPECT_TRUE(ReadResultFile(Path("result.json")).ok());
   }
+  // --out=-: the result alone on stdout, the transcript and summary on stderr.
+  const std::string log_to_stdout = Header("exec-stdout.json");
+  const CommandOutput to_stdout = RunBeamcal("run --session=" + log_to_stdout +
+                                             " '--driver=" + Driver() + "' --plan=minimal --out=-");
+  ASSERT_EQ(to_stdout.exit_code, 0) << to_stdout.err;
+  EXPECT_TRUE(ParseResult(to_stdout.out, "stdout").ok()) << to_stdout.out.substr(0, 200);
+  EXPECT_NE(to_stdout.err.find("-> 1 {\"op\":\"hello\""), std::string::npos);
   // TCP on loopback: the driver listens (port 0: it picks one and says which).
   const std::string log = Header("tcp.json");
   const std::string port_file = Path("port.txt");
@@ -195,7 +202,11 @@ TEST_F(RunTest, BadAnswersStopTheRunNamingTheRequestAndLoseNothing) {
             ? "exec:exec " + kBin + " sim-driver --scenario=paper --seed=3 --fault=" + c.fault +
                   " --fault-at=" + std::to_string(c.at)
             : Driver(flags);
-    const CommandOutput r = Run(log, driver, "--driver-timeout-s=1");
+    // A short timeout where it is what the case tests (hang); elsewhere one
+    // that a loaded or sanitized machine meets (a 16 MB line takes seconds).
+    const bool hangs = std::string(c.fault) == "hang";
+    const CommandOutput r =
+        Run(log, driver, hangs ? "--driver-timeout-s=1" : "--driver-timeout-s=60");
     EXPECT_EQ(r.exit_code, 1) << r.err;
     EXPECT_TRUE(std::regex_search(r.err, std::regex("request \\d+ \\((hello|move|axes|locate|"
                                                     "scan|beams|mount)\\)")))
