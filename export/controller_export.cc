@@ -190,6 +190,16 @@ StatusOr<ExportFrames> FramesFromResult(const CalibrationResult& result, const s
   }
   if (!found)
     return Status::InvalidInput("no tool \"" + tool + "\" in the result (it has " + names + ")");
+  // A partial result (--allow-partial) holds its undetermined values where
+  // the gauge left them: a controller must not get them as a frame.
+  if (!result.unobservable.empty()) {
+    std::string what;
+    for (const std::string& u : result.unobservable) what += (what.empty() ? "" : "; ") + u;
+    return Status::Unobservable(
+        "the result is partial, and export needs every value of the tool and the sensor frame "
+        "determined: " +
+        what);
+  }
   ExportFrames frames;
   frames.tool = found->name;
   frames.flange_from_tool = Pose(Eigen::Quaterniond::Identity(), found->offset);

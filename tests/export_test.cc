@@ -162,6 +162,16 @@ TEST(ControllerExportTest, FramesFromResultPicksTheToolAndNamesTheOthers) {
   EXPECT_NE(none.status().message().find("torch, pin"), std::string::npos);
 }
 
+// A partial result's undetermined frame never reaches a controller.
+TEST(ControllerExportTest, APartialResultIsRefusedNamingWhatIsUndetermined) {
+  CalibrationResult r = TwoToolResult();
+  r.unobservable = {"sensor rotation is undetermined: pivot-like"};
+  StatusOr<ExportFrames> frames = FramesFromResult(r, "");
+  ASSERT_FALSE(frames.ok());
+  EXPECT_EQ(frames.status().code(), StatusCode::kUnobservable);
+  EXPECT_NE(frames.status().message().find("pivot-like"), std::string::npos);
+}
+
 // The numbers after `key` in `text` (e.g. "X 1.5,Y -2" for keys X, Y).
 double NumberAfter(const std::string& text, const std::string& key) {
   std::smatch m;
