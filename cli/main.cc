@@ -92,7 +92,8 @@ const std::vector<Command>& Commands() {
        "significant at --alpha, with the days until it leaves the tolerance); with --out=DIR "
        "writes history.csv and a control chart per tool (history_TOOL.png).",
        {"reports", "tool", "alpha", "out"},
-       RunHistory},
+       RunHistory,
+       {{"out", "Folder (it must exist) for history.csv and the control charts."}}},
       {"run",
        "Runs the adaptive procedure on a real cell through its driver (FORMAT.md, \"Running a "
        "cell\"); every locate is saved to --session before the next move, and the same command "

@@ -19,6 +19,7 @@
 #include "cli/check_flags.h"
 #include "cli/commands.h"
 #include "cli/flags.h"
+#include "cli/output.h"
 #include "core/file_util.h"
 #include "core/session_io.h"
 #include "driver/cell_server.h"
@@ -41,7 +42,7 @@ DEFINE_int32(fault_at, 1,
              "applies to.");
 DEFINE_string(capabilities, "locate,scan",
               "What the driver offers: locate, scan, or both (comma-separated).");
-DEFINE_string(header, "", "Write the cell's session header to FILE and exit.");
+DEFINE_string(header, "", "Write the cell's session header to FILE ('-': stdout) and exit.");
 
 namespace beamcal::cli {
 namespace {
@@ -122,7 +123,9 @@ int RunSimDriver() {
   if (!FLAGS_header.empty()) {
     Session header = scenario.SessionSkeleton();
     SetLocateNoise(FLAGS_two_way, server.locate, &header);
-    const Status written = WriteSessionFile(header, FLAGS_header);
+    // '-' is stdout, as every --out (WriteOut writes a file atomically too).
+    const StatusOr<std::string> text = SessionToJson(header);
+    const Status written = text.ok() ? WriteOut(FLAGS_header, *text) : text.status();
     return written.ok() ? 0 : Fail(written);
   }
   StatusOr<std::unique_ptr<SimulatedCell>> cell =
