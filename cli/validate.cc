@@ -9,6 +9,7 @@
 #include "cli/format_util.h"
 #include "core/session_io.h"
 #include "estimator/conventions.h"
+#include "estimator/estimate.h"
 #include "estimator/joint_estimator.h"
 #include "estimator/motion_analysis.h"
 #include "estimator/observability.h"
@@ -132,6 +133,9 @@ std::string Determination(const Session& s) {
   if (obs.complete()) {
     out << ": all; condition number of the scaled Jacobian " << Fixed(obs.condition_number, 1)
         << "\n";
+    // With the session's noise (1e-2 mm where it gives none), as estimate warns.
+    for (const std::string& w : WeakDirectionsAt(&problem, obs, s, ObservabilityOptions()))
+      out << "  warning: " << w << "\n";
   } else {
     out << "\n";
     for (const std::string& u : obs.unobservable) out << "  undetermined: " << u << "\n";

@@ -84,15 +84,8 @@ StatusOr<CalibrationResult> FinishAlgebraic(const Session& session, const Calibr
   }
   // Weak directions from the covariance the data would give at this estimate
   // (not reported: an algebraic estimate is not its minimum).
-  const StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
-  if (information.ok()) {
-    const StatusOr<Eigen::MatrixXd> covariance =
-        ParameterCovariance(problem, *information, *observability);
-    if (covariance.ok())
-      for (std::string& w :
-           WeakDirections(*covariance, *observability, problem, session, options.observability))
-        result.warnings.push_back(std::move(w));
-  }
+  for (std::string& w : WeakDirectionsAt(&problem, *observability, session, options.observability))
+    result.warnings.push_back(std::move(w));
   if (options.loss != LossType::kNone)
     result.warnings.push_back("the " + result.method +
                               " method has no robust loss: outliers are not tested (the loss "
@@ -159,6 +152,12 @@ StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateO
       StatusOr<ClosedFormOptions> cf = ClosedFormOptionsForMethod(MethodName(options.method));
       if (!cf.ok()) return cf.status();
       StatusOr<CalibrationResult> result = EstimateClosedForm(session, *cf, stages);
+      // The paper's stages need its motions; --allow-partial cannot stand in
+      // for a missing stage, but the other methods take any motions.
+      if (result.status().code() == StatusCode::kUnobservable)
+        return Status::Unobservable(result.status().message() +
+                                    " (the closed forms need the paper's sequence of motions; "
+                                    "methods joint and linear take any)");
       if (!result.ok()) return result.status();
       const CalibrationParameters x = ParametersOf(session, *result);
       return FinishAlgebraic(session, x, options, std::move(*result));
@@ -170,6 +169,18 @@ StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateO
 }
 
 }  // namespace
+
+std::vector<std::string> WeakDirectionsAt(CalibrationProblem* problem,
+                                          const Observability& observability,
+                                          const Session& session,
+                                          const ObservabilityOptions& options) {
+  const StatusOr<Eigen::MatrixXd> information = problem->Information(nullptr);
+  if (!information.ok()) return {};
+  const StatusOr<Eigen::MatrixXd> covariance =
+      ParameterCovariance(*problem, *information, observability);
+  if (!covariance.ok()) return {};
+  return WeakDirections(*covariance, observability, *problem, session, options);
+}
 
 StatusOr<CalibrationResult> Estimate(const Session& session, const EstimateOptions& options,
                                      ClosedFormStages* stages) {

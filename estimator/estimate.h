@@ -3,11 +3,13 @@
 #define BEAMCAL_ESTIMATOR_ESTIMATE_H_
 
 #include <string>
+#include <vector>
 
 #include "core/option_check.h"
 #include "core/session.h"
 #include "core/status.h"
 #include "estimator/joint_estimator.h"
+#include "estimator/observability.h"
 
 namespace beamcal {
 
@@ -44,6 +46,14 @@ struct EstimateOptions {
         .Member("joint", joint.Check());
   }
 };
+
+// The weak directions (observability.h's WeakDirections) of the covariance
+// the data give at `problem`'s values, with the session's noise; none where
+// the information or the covariance cannot be formed.
+std::vector<std::string> WeakDirectionsAt(CalibrationProblem* problem,
+                                          const Observability& observability,
+                                          const Session& session,
+                                          const ObservabilityOptions& options);
 
 // Estimates `session` with options.method. Results carry truth_error when the
 // session has a truth. Every method reports its residuals per observation,

@@ -83,6 +83,17 @@ double Spread(const Observability& obs, const std::vector<bool>& used,
   return spread;
 }
 
+// Whether the located TCPs scatter about their centre no more than the
+// session's sigma_tcp explains (RMS distance at most twice the sqrt(3)
+// sigma of noise alone): a pivot whose spread is its noise.
+bool PivotWithinNoise(const Observability& obs, const Session& session) {
+  const std::optional<Eigen::Vector3d> sigma = session.sensor.TcpSigma();
+  if (!sigma || obs.points.empty()) return false;
+  double sum = 0.0;
+  for (const Eigen::Vector3d& m : obs.points) sum += (m - obs.centroid).squaredNorm();
+  return std::sqrt(sum / obs.points.size()) <= 2.0 * sigma->norm();
+}
+
 // The words for the sensor rotation directions of the null space
 // (`rotations`: 3 x k, full angles, unit columns).
 std::string DescribeRotation(const Eigen::MatrixXd& rotations, const Observability& obs,
@@ -335,12 +346,19 @@ std::vector<std::string> WeakDirections(const Eigen::MatrixXd& covariance,
         best = 2 + static_cast<int>(j), best_share = u.segment<3>(6 + 3 * j).norm();
     const double part = sigma * best_share;
     if (best == 0) {
-      words.push_back(
-          "sensor rotation about " + Direction(u.head<3>()) +
-          " in {B} is weakly determined: 1-sigma " + Number(part / kLeverArmMm * kRadToDeg) +
-          " deg (the located TCPs lie within " +
-          Number(Spread(observability, std::vector<bool>(observability.points.size(), true))) +
-          " mm of their centre in {S}; TCP positions farther apart determine it better)");
+      const double spread =
+          Spread(observability, std::vector<bool>(observability.points.size(), true));
+      words.push_back("sensor rotation about " + Direction(u.head<3>()) +
+                      " in {B} is weakly determined: 1-sigma " +
+                      Number(part / kLeverArmMm * kRadToDeg) + " deg (" +
+                      (PivotWithinNoise(observability, session)
+                           ? "pivot-like: the located TCPs lie within " + Number(spread) +
+                                 " mm of their centre in {S}, no more than their noise alone "
+                                 "spreads them; translate the flange so the TCP visits other "
+                                 "sensor positions in two directions)"
+                           : "the located TCPs lie within " + Number(spread) +
+                                 " mm of their centre in {S}; TCP positions farther apart "
+                                 "determine it better)"));
     } else if (best == 1) {
       words.push_back("sensor position along " + Direction(u.segment<3>(3)) +
                       " in {B} is weakly determined: 1-sigma " + Number(part) + " mm");

@@ -134,5 +134,25 @@ TEST(PivotTest, WithoutAllowPartialIsUndeterminedWithPivotAdviceAtAnyDeclaredNoi
   }
 }
 
+// A real pivot logged by a noisy sensor: the located TCPs scatter by their
+// noise alone (1 mm per axis, the flange exact). Their spread determines
+// the rotation structurally, but only as noise does: the warning says
+// pivot-like, with the advice, rather than only "weakly determined".
+TEST(PivotTest, ASensorPivotWithinItsNoiseIsWarnedPivotLike) {
+  std::mt19937_64 rng(33);
+  Session s = PivotSession(300, 0.0, Eigen::Vector3d(3.0, -2.0, 40.0), &rng);
+  s.sensor.sigma_tcp = 1.0;
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (Observation& o : s.observations)
+    *o.tcp_in_sensor += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  EstimateOptions options;
+  const StatusOr<CalibrationResult> r = Estimate(s, options);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  bool pivot_like = false;
+  for (const std::string& w : r->warnings)
+    pivot_like = pivot_like || w.find("pivot-like") != std::string::npos;
+  EXPECT_TRUE(pivot_like);
+}
+
 }  // namespace
 }  // namespace beamcal
