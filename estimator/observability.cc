@@ -300,11 +300,13 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   // Null directions back to the problem's tangent coordinates (p = p_c -
   // R c: dp = dp_c + 2 [R c]_x d), then orthonormal in the physical metric.
   const int num_null = n - obs.rank;
-  Eigen::MatrixXd null_tangent = metric.cwiseInverse().asDiagonal() * v.rightCols(num_null);
-  null_tangent.middleRows(3, 3) += 2.0 * Skew(r * obs.centroid) * null_tangent.topRows(3);
-  Eigen::MatrixXd null_phys = metric.asDiagonal() * null_tangent;
+  // Without null directions, no row blocks at all: Eigen's middleRows of a
+  // matrix without columns offsets a null pointer.
+  Eigen::MatrixXd null_phys(n, 0);
   if (num_null > 0) {
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(null_phys, Eigen::ComputeThinU);
+    Eigen::MatrixXd null_tangent = metric.cwiseInverse().asDiagonal() * v.rightCols(num_null);
+    null_tangent.middleRows(3, 3) += 2.0 * Skew(r * obs.centroid) * null_tangent.topRows(3);
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(metric.asDiagonal() * null_tangent, Eigen::ComputeThinU);
     null_phys = svd.matrixU();
   }
   obs.null_space = metric.cwiseInverse().asDiagonal() * null_phys;
