@@ -62,6 +62,10 @@ StatusOr<CalibrationResult> FinishAlgebraic(const Session& session, const Calibr
                                             CalibrationResult result) {
   const JointEstimatorOptions& options = estimate_options.joint;
   const ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
+  // Ceres refuses (aborts on) a parameter block that is not finite.
+  if (!x.AllFinite())
+    return Status::NotConverged("the " + result.method +
+                                " estimate is not finite (the data overflow the arithmetic)");
   CalibrationProblem problem(session, x, problem_options);
   const StatusOr<Observability> observability =
       AnalyzeObservability(problem, session, options.observability);

@@ -272,6 +272,10 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
   StatusOr<CalibrationParameters> initial = InitialEstimateFrom(
       session, state->points ? *state->points : session, options, &est.initialization);
   if (!initial.ok()) return initial.status();
+  // Ceres refuses (aborts on) a parameter block that is not finite.
+  if (!initial->AllFinite())
+    return Status::NotConverged(
+        "the initial estimate is not finite (the data overflow the arithmetic)");
   est.initial = *initial;
   state->parameters = *initial;
   return Status::Ok();
