@@ -5,6 +5,8 @@
 # FUZZ_TIMEOUT_S (default 10): the wall-clock time one input may take; raise
 # it for a long run under nice -n 19 on a busy machine, where a large seed
 # waits for the CPU longer than it computes.
+# FUZZ_BUILD_TESTS=ON keeps the test programs in the same sanitized build
+# (CI builds them there once and runs ctest on them; see .ci/run).
 # The corpus: the hand-written sessions and every bad case (tests/data), the
 # sessions the simulator, the bench and the tests make and the results of
 # every method on them, check reports and the sim driver's answers
@@ -16,6 +18,7 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 seconds=${1:-30}
 timeout=${FUZZ_TIMEOUT_S:-10}
+build_tests=${FUZZ_BUILD_TESTS:-OFF}
 shift || true
 targets=("$@")
 [[ ${#targets[@]} -gt 0 ]] ||
@@ -23,7 +26,7 @@ targets=("$@")
     driver_answers_fuzzer)
 build="$root/build-fuzz"
 cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS=OFF -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
+  -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS="$build_tests" -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" --target "${targets[@]}"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
