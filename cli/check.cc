@@ -10,6 +10,7 @@
 #include "cli/provenance.h"
 #include "core/session_io.h"
 #include "core/sha256.h"
+#include "core/utc.h"
 #include "estimator/check_report.h"
 #include "estimator/tool_check.h"
 

@@ -6,7 +6,6 @@
 // tolerance) and a drift test over the checks since the last calibration.
 #include <algorithm>
 #include <cmath>
-#include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -18,6 +17,7 @@
 #include "cli/flags.h"
 #include "cli/format_util.h"
 #include "core/session_io.h"
+#include "core/utc.h"
 #include "estimator/check_report.h"
 #include "estimator/tool_check_drift.h"
 
@@ -36,28 +36,6 @@ struct Entry {
   double tolerance_mm = 0.0;
 };
 
-StatusOr<double> ParseUtc(const std::string& text, const std::string& where) {
-  std::tm t{};
-  int consumed = 0;
-  if (std::sscanf(text.c_str(), "%4d-%2d-%2dT%2d:%2d:%2dZ%n", &t.tm_year, &t.tm_mon, &t.tm_mday,
-                  &t.tm_hour, &t.tm_min, &t.tm_sec, &consumed) != 6 ||
-      consumed != static_cast<int>(text.size()))
-    return Status::InvalidInput(where + ": \"" + text +
-                                "\" is not a UTC time like 2026-12-16T12:00:00Z");
-  t.tm_year -= 1900;
-  t.tm_mon -= 1;
-  return static_cast<double>(timegm(&t));
-}
-
-std::string UtcOf(double seconds) {
-  const std::time_t s = static_cast<std::time_t>(seconds);
-  std::tm utc{};
-  gmtime_r(&s, &utc);
-  char buffer[32];
-  std::strftime(buffer, sizeof(buffer), "%Y-%m-%dT%H:%M:%SZ", &utc);
-  return buffer;
-}
-
 // The entries of one file; none for a file of another format.
 Status ReadEntries(const fs::path& path, std::vector<Entry>* entries) {
   StatusOr<std::string> text = ReadFileToString(path.string(), ReadOptions().max_file_bytes);
@@ -68,10 +46,8 @@ Status ReadEntries(const fs::path& path, std::vector<Entry>* entries) {
   if (doc["format"] == "beamcal-check") {
     StatusOr<CheckReportEntry> r = ParseCheckReport(*text, path.string());
     if (!r.ok()) return r.status();
-    StatusOr<double> t = ParseUtc(r->created_utc, path.string() + ": created_utc");
-    if (!t.ok()) return t.status();
     for (const CheckReportEntry::ToolEntry& tool : r->tools)
-      entries->push_back({*t, r->created_utc, name, "check", tool.name, tool.offset_now,
+      entries->push_back({r->created_s, r->created_utc, name, "check", tool.name, tool.offset_now,
                           tool.shift_sigma_mm, tool.verdict, r->tolerance_mm});
   } else if (doc["format"] == "beamcal-result") {
     StatusOr<CalibrationResult> r = ParseResult(*text, path.string());
@@ -94,7 +70,7 @@ Status ReadEntries(const fs::path& path, std::vector<Entry>* entries) {
                                   written - fs::file_time_type::clock::now() +
                                   std::chrono::system_clock::now().time_since_epoch())
                                   .count());
-      time = UtcOf(t) + " (file time)";
+      time = FormatUtc(t) + " (file time)";
     }
     for (const ToolResult& tool : r->tools) {
       if (tool.reference || !tool.sigma[0] || !tool.sigma[1] || !tool.sigma[2]) continue;

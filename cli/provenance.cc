@@ -1,10 +1,10 @@
 #include "cli/provenance.h"
 
-#include <ctime>
 #include <filesystem>
 
 #include "cli/version.h"
 #include "core/sha256.h"
+#include "core/utc.h"
 
 namespace beamcal::cli {
 namespace {
@@ -35,15 +35,6 @@ void SetCommandLine(int argc, char** argv) {
 }
 
 const std::string& CommandLineText() { return StoredCommandLine(); }
-
-std::string UtcNow() {
-  const std::time_t now = std::time(nullptr);
-  std::tm utc{};
-  gmtime_r(&now, &utc);
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", &utc);
-  return text;
-}
 
 StatusOr<Provenance> MakeProvenance(const std::string& session_path) {
   Provenance p;

@@ -15,9 +15,6 @@ void SetCommandLine(int argc, char** argv);
 // The command line as a shell would take it back: "beamcal estimate --session='my file.json'".
 const std::string& CommandLineText();
 
-// The time now, "2026-12-16T12:00:00Z" (UTC).
-std::string UtcNow();
-
 // The provenance of a result estimated from the session file at
 // `session_path`: this program's version, the file's base name and the
 // SHA-256 of its bytes, the time now (UTC) and the command line. Failed when

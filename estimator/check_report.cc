@@ -3,6 +3,7 @@
 #include "core/json_document.h"
 #include "core/json_reader.h"
 #include "core/json_writer.h"
+#include "core/utc.h"
 
 namespace beamcal {
 
@@ -88,6 +89,9 @@ StatusOr<CheckReportEntry> ParseCheckReport(const std::string& text, const std::
   BEAMCAL_RETURN_IF_ERROR(json::CheckHeader(doc, "beamcal-check", ctx));
   CheckReportEntry e;
   BEAMCAL_RETURN_IF_ERROR(Required(doc, "created_utc", "", ctx, json::String, &e.created_utc));
+  StatusOr<double> created = ParseUtc(e.created_utc, name + ": created_utc");
+  if (!created.ok()) return created.status();
+  e.created_s = *created;
   BEAMCAL_RETURN_IF_ERROR(
       Verdict(doc, "", ctx, {"ok", "out-of-tolerance", "sensor-moved"}, &e.verdict));
   BEAMCAL_RETURN_IF_ERROR(

@@ -26,6 +26,7 @@ StatusOr<std::string> CheckReportToJson(const ToolCheckReport& report,
 // What `history` needs of a report.
 struct CheckReportEntry {
   std::string created_utc;
+  double created_s = 0.0;  // created_utc in seconds since the epoch (core/utc.h)
   std::string verdict;
   double tolerance_mm = 0.0;
   struct ToolEntry {

@@ -18,7 +18,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (report.status().message().rfind("fuzz.json", 0) != 0) std::abort();
     return 0;
   }
-  if (!std::isfinite(report->tolerance_mm)) std::abort();
+  if (!std::isfinite(report->tolerance_mm) || !std::isfinite(report->created_s)) std::abort();
   for (const beamcal::CheckReportEntry::ToolEntry& tool : report->tools)
     if (!tool.offset_now.allFinite() || !tool.shift_sigma_mm.allFinite()) std::abort();
   return 0;

@@ -47,6 +47,7 @@ TEST(CheckReportTest, WhatTheWriterWritesTheReaderReads) {
   const StatusOr<CheckReportEntry> e = ParseCheckReport(ReportJson().dump(), "r.json");
   ASSERT_TRUE(e.ok()) << e.status().message();
   EXPECT_EQ(e->created_utc, "2026-12-16T12:00:00Z");
+  EXPECT_EQ(e->created_s, 1797422400.0);  // 20803 days and 12 hours after 1970-01-01
   EXPECT_EQ(e->verdict, "ok");
   EXPECT_EQ(e->tolerance_mm, 0.2);
   ASSERT_EQ(e->tools.size(), 1u);
@@ -93,6 +94,9 @@ TEST(CheckReportTest, WrongTypesAndNumbersOutOfRangeAreRefused) {
       {[](Json* d) { (*d)["tools"]["torch"]["shift_sigma_mm"][2] = -0.01; },
        "r.json: tools.torch.shift_sigma_mm[2]: "},
       {[](Json* d) { (*d)["tolerance_mm"] = 0.0; }, "r.json: tolerance_mm: "},
+      // history orders by this time: one that timegm would normalize is refused.
+      {[](Json* d) { (*d)["created_utc"] = "2026-02-30T12:00:00Z"; },
+       "r.json: created_utc: \"2026-02-30T12:00:00Z\" is not a UTC time"},
       {[](Json* d) { (*d)["tools"]["torch"] = Json::array(); }, "r.json: tools.torch: "},
   };
   for (const Case& c : cases) {
