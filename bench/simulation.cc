@@ -15,8 +15,13 @@ StatusOr<SimulationRun> Simulate(const SimulationOptions& options) {
   run.scenario.sensor.beam_width = options.beam_width;
   Scenario simulated = run.scenario;
   if (options.noise_free) simulated.sensor.sigma_edge.reset();
+  SimulatedCellOptions cell_options = options.cell;
+  if (options.noise_free) {
+    cell_options.robot_repeatability_mm = 0.0;
+    cell_options.robot_repeatability_deg = 0.0;
+  }
   StatusOr<std::unique_ptr<SimulatedCell>> cell =
-      SimulatedCell::Create(simulated, options.cell, &rng);
+      SimulatedCell::Create(simulated, cell_options, &rng);
   if (!cell.ok()) return cell.status();
   // The session carries the scenario's noise level even when the run is
   // noise-free (a plan's nominal run).
@@ -29,6 +34,10 @@ StatusOr<SimulationRun> Simulate(const SimulationOptions& options) {
   } else {
     SetLocateNoise(options.procedure.two_way, options.procedure.locate, &skeleton);
   }
+  // The robot's repeatability, as the cell's owner would declare it (also
+  // for a noise-free run: the planner plans for it).
+  const RobotNoise robot{options.cell.robot_repeatability_mm, options.cell.robot_repeatability_deg};
+  if (!robot.IsZero()) skeleton.robot = robot;
   run.procedure = RunProcedure(cell->get(), skeleton, options.procedure);
   if (exact) run.procedure.session.sensor.sigma_tcp_xyz.reset();
   run.trial.session = run.procedure.session;  // The skeleton's truth included.

@@ -21,7 +21,7 @@ struct SimulationOptions {
   uint64_t seed = 1;               // Drives the random scenario and all noise.
   double sigma_edge = 0.01;        // mm; 0: noise-free.
   // Simulate without noise, but let the session (and the planner) assume
-  // sigma_edge: the nominal run of a plan.
+  // sigma_edge and the cell's robot repeatability: the nominal run of a plan.
   bool noise_free = false;
   // The sensor's beam width, mm (FORMAT.md `sensor.beam_width`): a beam is
   // blocked within radius + beam_width / 2 of the TCP. >= 0.

@@ -19,28 +19,46 @@ namespace beamcal::cli {
 namespace {
 
 BenchScenario Scenario(const std::string& name, const std::string& cell, PlanKind plan,
-                       double sigma_edge, double spurious, int trials) {
+                       double sigma_edge, const SimulatedCellOptions& cell_options, int trials) {
   BenchScenario s;
   s.name = name;
   s.sigma_edge = sigma_edge;
   s.trials = trials;
-  s.source = [cell, plan, sigma_edge, spurious](uint64_t seed) -> StatusOr<TrialSession> {
+  s.source = [cell, plan, sigma_edge, cell_options](uint64_t seed) -> StatusOr<TrialSession> {
     SimulationOptions o;
     o.scenario = cell;
     o.seed = seed;
     o.sigma_edge = sigma_edge;
     o.procedure.plan = plan;
-    o.cell.spurious_probability = spurious;
+    o.cell = cell_options;
     return SimulateTrial(o);
   };
   return s;
 }
 
+// The cell of every scenario but two: an exact robot, no droplets.
+SimulatedCellOptions ExactCell() { return SimulatedCellOptions(); }
+
+// Droplets: a beam blocked 0.05 mm longer with probability `p` per scan.
+SimulatedCellOptions DropletCell(double p) {
+  SimulatedCellOptions c;
+  c.spurious_probability = p;
+  return c;
+}
+
+// The robot reaches each pose to the issue 17 cell's repeatability.
+SimulatedCellOptions RobotNoiseCell() {
+  SimulatedCellOptions c;
+  c.robot_repeatability_mm = 0.02;
+  c.robot_repeatability_deg = 0.005;
+  return c;
+}
+
 // The names --scenario takes, in the order they run; "all" is every one.
 // "noise" is the noise sweep (two scenarios of the paper's cell), "arc-sweep"
 // the paper's Fig. 12 experiment (circle fits only, no sessions).
-const std::vector<std::string> kBenchNames = {"paper",          "noise",    "arc-sweep", "random",
-                                              "random-minimal", "spurious", "all"};
+const std::vector<std::string> kBenchNames = {"paper",          "noise",    "arc-sweep",   "random",
+                                              "random-minimal", "spurious", "robot-noise", "all"};
 
 std::string JoinNames() {
   std::string names;
@@ -72,17 +90,25 @@ std::vector<BenchScenario> Scenarios(const std::set<std::string>& chosen, int n)
   const int sweep = std::min(n, 1000);
   std::vector<BenchScenario> scenarios;
   if (chosen.count("paper"))
-    scenarios.push_back(Scenario("paper", "paper", PlanKind::kPaper, kPaperSigmaEdgeMm, 0.0, n));
+    scenarios.push_back(
+        Scenario("paper", "paper", PlanKind::kPaper, kPaperSigmaEdgeMm, ExactCell(), n));
   if (chosen.count("noise")) {
-    scenarios.push_back(Scenario("noise-0.003", "paper", PlanKind::kPaper, 0.003, 0.0, sweep));
-    scenarios.push_back(Scenario("noise-0.03", "paper", PlanKind::kPaper, 0.03, 0.0, sweep));
+    scenarios.push_back(
+        Scenario("noise-0.003", "paper", PlanKind::kPaper, 0.003, ExactCell(), sweep));
+    scenarios.push_back(
+        Scenario("noise-0.03", "paper", PlanKind::kPaper, 0.03, ExactCell(), sweep));
   }
   if (chosen.count("random"))
-    scenarios.push_back(Scenario("random", "random", PlanKind::kPaper, 0.01, 0.0, n));
+    scenarios.push_back(Scenario("random", "random", PlanKind::kPaper, 0.01, ExactCell(), n));
   if (chosen.count("random-minimal"))
-    scenarios.push_back(Scenario("random-minimal", "random", PlanKind::kMinimal, 0.01, 0.0, n));
+    scenarios.push_back(
+        Scenario("random-minimal", "random", PlanKind::kMinimal, 0.01, ExactCell(), n));
   if (chosen.count("spurious"))
-    scenarios.push_back(Scenario("spurious", "paper", PlanKind::kPaper, 0.01, 0.05, n));
+    scenarios.push_back(
+        Scenario("spurious", "paper", PlanKind::kPaper, 0.01, DropletCell(0.05), n));
+  if (chosen.count("robot-noise"))
+    scenarios.push_back(
+        Scenario("robot-noise", "paper", PlanKind::kPaper, kPaperSigmaEdgeMm, RobotNoiseCell(), n));
   return scenarios;
 }
 

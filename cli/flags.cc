@@ -29,6 +29,10 @@ DEFINE_double(spurious, 0.0,
               "Probability that a linear scan holds a spurious interruption (a droplet).");
 DEFINE_double(beam_width, 0.0,
               "Width of the simulated beams, mm: blocked within radius + width / 2.");
+DEFINE_double(robot_mm, 0.0,
+              "Robot repeatability, mm per axis of {B}: the simulated robot reaches each pose "
+              "to it, and the session declares it (its `robot` field).");
+DEFINE_double(robot_deg, 0.0, "Robot rotation repeatability, deg per axis of {B} (as --robot-mm).");
 DEFINE_double(latency_ms, 0.0, "Beam signal delay, ms: edges are reported speed x delay late.");
 DEFINE_string(result, "", "Result file (beamcal-result) to export.");
 DEFINE_string(to, "json", "kuka | abb | fanuc | yaskawa | ur | json.");

@@ -14,6 +14,8 @@ DECLARE_int32(threads);
 DECLARE_string(scenario);
 DECLARE_string(plan);
 DECLARE_uint64(seed);
+DECLARE_double(robot_mm);
+DECLARE_double(robot_deg);
 DECLARE_double(sigma_edge);
 DECLARE_double(target_mm);
 DECLARE_int32(trials);

@@ -45,16 +45,18 @@ const std::vector<Command>& Commands() {
        "Runs the adaptive procedure with a plan on the simulated cell and writes the session "
        "(--sigma-edge=0: noise-free).",
        {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "spurious", "latency_ms",
-        "beam_width", "calibration", "tool", "tool_shift", "sensor_shift", "alpha", "out"},
+        "beam_width", "robot_mm", "robot_deg", "calibration", "tool", "tool_shift", "sensor_shift",
+        "alpha", "out"},
        RunSimulate,
        {{"out",
          "Session file to write, '-' for standard output (the summary then goes to "
          "standard error)."}}},
       {"plan",
        "Writes the motion plan (robot poses, sensor operations, predicted precision) as JSON: the "
-       "nominal run of the adaptive procedure, its precision predicted for --sigma-edge.",
-       {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "calibration", "tool",
-        "alpha", "out"},
+       "nominal run of the adaptive procedure, its precision predicted for --sigma-edge (and the "
+       "robot's --robot-mm, --robot-deg).",
+       {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "robot_mm", "robot_deg",
+        "calibration", "tool", "alpha", "out"},
        RunPlan,
        {{"out",
          "Plan file to write, '-' for standard output (the summary then goes to "
@@ -69,7 +71,9 @@ const std::vector<Command>& Commands() {
          "Comma-separated list: paper (the paper's cell and plan), noise (the paper's cell at "
          "sigma_edge 0.003 and 0.03 mm, at most 1000 trials), arc-sweep (the paper's Fig. 12: "
          "circle fits of one arc per radius, at least 1000 trials), random, random-minimal (random "
-         "cells, the paper's and the minimal plan), spurious (droplets); all: every one."},
+         "cells, the paper's and the minimal plan), spurious (droplets), robot-noise (the paper's "
+         "cell and plan with a robot of 0.02 mm and 0.005 deg repeatability, declared in the "
+         "sessions); all: every one."},
         {"out", "Output folder (created)."}}},
       {"export",
        "Writes a result's tool offset as the controller's tool data and the sensor frame H_S^B "

@@ -8,6 +8,7 @@
 #include "cli/output.h"
 #include "cli/simulation_flags.h"
 #include "core/session_io.h"
+#include "core/text.h"
 #include "estimator/covariance.h"
 #include "motions/plan_io.h"
 #include "motions/planning_model.h"
@@ -42,6 +43,19 @@ StatusOr<SimulationOptions> SimulationOptionsFromFlags() {
   if (!(FLAGS_beam_width >= 0.0 && FLAGS_beam_width <= 10.0))
     return Status::InvalidInput("--beam-width: in [0, 10] mm");
   o.beam_width = FLAGS_beam_width;
+  // What a session may declare (the reader's limits, core/session.h).
+  const auto robot = [](const char* flag, double v, double min, double max, const char* unit) {
+    if (v == 0.0 || (v >= min && v <= max)) return Status::Ok();
+    return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) +
+                                " is not 0 or in [" + FormatNumber("%g", min) + ", " +
+                                FormatNumber("%g", max) + "] " + unit);
+  };
+  BEAMCAL_RETURN_IF_ERROR(
+      robot("--robot-mm", FLAGS_robot_mm, RobotNoise::kMinSigmaMm, RobotNoise::kMaxSigmaMm, "mm"));
+  BEAMCAL_RETURN_IF_ERROR(robot("--robot-deg", FLAGS_robot_deg, RobotNoise::kMinSigmaDeg,
+                                RobotNoise::kMaxSigmaDeg, "deg"));
+  o.cell.robot_repeatability_mm = FLAGS_robot_mm;
+  o.cell.robot_repeatability_deg = FLAGS_robot_deg;
   BEAMCAL_RETURN_IF_ERROR(o.Check());
   return o;
 }

@@ -44,6 +44,9 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
       << Fixed(s.sensor.sensing_diameter, 1) << " mm";
   if (auto sigma = s.sensor.TcpSigma()) out << ", sigma_tcp " << Vec3(*sigma, 4) << " mm";
   if (s.sensor.sigma_edge) out << ", sigma_edge " << Fixed(*s.sensor.sigma_edge, 4) << " mm";
+  if (s.robot)
+    out << "\n  robot: sigma_p " << Fixed(s.robot->sigma_p, 4) << " mm, sigma_rot "
+        << Fixed(s.robot->sigma_rot_deg, 4) << " deg per axis";
   out << "\n  tools:";
   for (const Tool& t : s.tools) {
     out << " " << t.name << " (radius " << Fixed(t.radius, 3) << " mm, ";

@@ -86,6 +86,26 @@ struct Edge {
   ScanAxis scan = ScanAxis::kUnknown;
 };
 
+// The robot's pose noise (optional `robot` field, an extension of FORMAT.md):
+// the 1-sigma per axis of {B} of the reached flange pose about the logged
+// one, a left perturbation H = (Exp(dtheta) R_F, p_F + dp). 0 is an exact
+// robot.
+struct RobotNoise {
+  // Plausible repeatability: below the low ends a value is more likely in
+  // another unit (metres for sigma_p, radians for sigma_rot_deg) than a
+  // robot's; above the high ends it is not a repeatability (a micrometre
+  // value written as mm, or the robot's absolute accuracy).
+  static constexpr double kMinSigmaMm = 1e-4;
+  static constexpr double kMaxSigmaMm = 5.0;
+  static constexpr double kMinSigmaDeg = 1e-4;
+  static constexpr double kMaxSigmaDeg = 1.0;
+
+  double sigma_p = 0.0;        // mm, per axis of dp.
+  double sigma_rot_deg = 0.0;  // deg, per axis of dtheta.
+
+  bool IsZero() const { return sigma_p == 0.0 && sigma_rot_deg == 0.0; }
+};
+
 // One TCP location.
 struct Observation {
   std::string id;
@@ -95,6 +115,7 @@ struct Observation {
   std::optional<SensorAxes> axes;
   std::optional<Eigen::Vector3d> tcp_in_sensor;
   std::vector<Edge> edges;
+  std::optional<RobotNoise> robot;  // Wins over the session's (a controller's own report).
 };
 
 struct Truth {
@@ -112,6 +133,7 @@ struct Session {
   SensorSpec sensor;
   std::vector<Tool> tools;  // In file order.
   Priors priors;
+  std::optional<RobotNoise> robot;
   std::vector<Observation> observations;
   std::optional<Truth> truth;
   // What the reader noticed without refusing the file (an unknown key and the
@@ -122,6 +144,18 @@ struct Session {
     for (const auto& t : tools)
       if (t.name == name) return &t;
     return nullptr;
+  }
+  // The robot noise of observation `o`: its own, else the session's, else an
+  // exact robot.
+  RobotNoise RobotNoiseOf(const Observation& o) const {
+    if (o.robot) return *o.robot;
+    return robot.value_or(RobotNoise());
+  }
+  // Whether any observation has robot noise above 0.
+  bool HasRobotNoise() const {
+    for (const Observation& o : observations)
+      if (!RobotNoiseOf(o).IsZero()) return true;
+    return false;
   }
 };
 

@@ -38,6 +38,7 @@ using json::PositiveNumber;
 using json::ReadAxes;
 using json::ReadEdge;
 using json::ReadPose;
+using json::Required;
 using json::Sigma;
 using json::String;
 using json::UnknownKeys;
@@ -170,6 +171,35 @@ Status ReadPriors(const Json& v, const Context& ctx, Priors* priors) {
   return Status::Ok();
 }
 
+// `robot: {sigma_p, sigma_rot_deg}`, both required, each 0 (exact) or a
+// plausible repeatability.
+Status ReadRobot(const Json& v, const std::string& path, const Context& ctx, RobotNoise* robot) {
+  BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
+  ctx.CheckKeys(v, path, {"sigma_p", "sigma_rot_deg"});
+  const std::string p_path = Join(path, "sigma_p"), rot_path = Join(path, "sigma_rot_deg");
+  BEAMCAL_RETURN_IF_ERROR(Required(v, "sigma_p", path, ctx, NonNegativeNumber, &robot->sigma_p));
+  BEAMCAL_RETURN_IF_ERROR(
+      Required(v, "sigma_rot_deg", path, ctx, NonNegativeNumber, &robot->sigma_rot_deg));
+  const double p = robot->sigma_p, rot = robot->sigma_rot_deg;
+  if (p > 0.0 && p < RobotNoise::kMinSigmaMm)
+    return ctx.Error(p_path, FormatNumber(p) +
+                                 " mm is below any robot's repeatability: is it in metres? "
+                                 "sigma_p is in mm (0.02 mm is 2e-05 m)");
+  if (p > RobotNoise::kMaxSigmaMm)
+    return ctx.Error(p_path, FormatNumber(p) + " mm is not a repeatability (at most " +
+                                 FormatNumber(RobotNoise::kMaxSigmaMm) +
+                                 " mm): is it in micrometres? sigma_p is in mm");
+  if (rot > 0.0 && rot < RobotNoise::kMinSigmaDeg)
+    return ctx.Error(rot_path, FormatNumber(rot) +
+                                   " deg is below any robot's repeatability: is it in radians? "
+                                   "sigma_rot_deg is in degrees (" +
+                                   FormatNumber(rot * kRadToDeg) + " deg if radians)");
+  if (rot > RobotNoise::kMaxSigmaDeg)
+    return ctx.Error(rot_path, FormatNumber(rot) + " deg is not a repeatability (at most " +
+                                   FormatNumber(RobotNoise::kMaxSigmaDeg) + " deg)");
+  return Status::Ok();
+}
+
 // A located TCP the sensor could have seen: horizontally within the sensing
 // radius of the beam crossing (at the observation's axes, or anywhere in the
 // travel), vertically within the z travel widened by the ball's radius and
@@ -225,7 +255,7 @@ Status ReadObservation(const Json& v, const Session& session, const ToolNames& t
   BEAMCAL_RETURN_IF_ERROR(String(*m, "id", *ctx, &obs->id));
   if (obs->id.empty()) return ctx->Error("id", "is empty");
   ctx->scope += " (id " + Json(obs->id).dump() + ")";
-  ctx->CheckKeys(v, "", {"id", "tool", "stage", "flange", "axes", "tcp_S", "edges"});
+  ctx->CheckKeys(v, "", {"id", "tool", "stage", "flange", "axes", "tcp_S", "edges", "robot"});
 
   BEAMCAL_RETURN_IF_ERROR(Member(v, "tool", false, "", *ctx, &m));
   if (m) {
@@ -263,6 +293,12 @@ Status ReadObservation(const Json& v, const Session& session, const ToolNames& t
     for (size_t i = 0; i < m->size(); ++i)
       BEAMCAL_RETURN_IF_ERROR(
           ReadEdge((*m)[i], Index("edges", i), session.sensor, *ctx, &obs->edges[i]));
+  }
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "robot", false, "", *ctx, &m));
+  if (m) {
+    RobotNoise robot;
+    BEAMCAL_RETURN_IF_ERROR(ReadRobot(*m, "robot", *ctx, &robot));
+    obs->robot = robot;
   }
   if (!obs->tcp_in_sensor && obs->edges.empty())
     return ctx->Error("", "has neither tcp_S nor edges: nothing was measured");
@@ -350,12 +386,19 @@ StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& 
   if (!first.root_is_object()) return ExpectObject(first.root(), "", ctx);
   const Json& doc = first.header();
   // All of the top level, also what follows the observations.
-  ctx.CheckKeys(doc, "",
-                {"format", "version", "sensor", "tools", "priors", "observations", "truth"});
+  ctx.CheckKeys(
+      doc, "",
+      {"format", "version", "sensor", "tools", "priors", "robot", "observations", "truth"});
   BEAMCAL_RETURN_IF_ERROR(read_head(doc));
   const Json* m;
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "priors", false, "", ctx, &m));
   if (m) BEAMCAL_RETURN_IF_ERROR(ReadPriors(*m, ctx, &session.priors));
+  BEAMCAL_RETURN_IF_ERROR(Member(doc, "robot", false, "", ctx, &m));
+  if (m) {
+    RobotNoise robot;
+    BEAMCAL_RETURN_IF_ERROR(ReadRobot(*m, "robot", ctx, &robot));
+    session.robot = robot;
+  }
   // A JSON null counts as missing, like every optional field.
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "observations", !first.saw_observations(), "", ctx, &m));
   if (m) return ExpectType(*m, Json::value_t::array, "an array", "observations", ctx);
@@ -416,6 +459,10 @@ StatusOr<std::string> SessionToJson(const Session& session) {
                           {{"value", session.priors.sensor_height->value},
                            {"sigma", session.priors.sensor_height->sigma}}}};
   }
+  const auto robot_json = [](const RobotNoise& r) {
+    return Json{{"sigma_p", r.sigma_p}, {"sigma_rot_deg", r.sigma_rot_deg}};
+  };
+  if (session.robot) doc["robot"] = robot_json(*session.robot);
   Json observations = Json::array();
   for (const Observation& o : session.observations) {
     Json obs{{"id", o.id}, {"tool", o.tool}};
@@ -432,6 +479,7 @@ StatusOr<std::string> SessionToJson(const Session& session) {
       }
       obs["edges"] = edges;
     }
+    if (o.robot) obs["robot"] = robot_json(*o.robot);
     observations.push_back(obs);
   }
   doc["observations"] = observations;

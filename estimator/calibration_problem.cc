@@ -1,5 +1,6 @@
 #include "estimator/calibration_problem.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -121,12 +122,14 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
   // The edges carry the lag where it is estimated or given; elsewhere the
   // plain edge residual (no parameter that only ever stays constant).
   const bool with_lag = options.estimate_edge_lag || initial.edge_lag != 0.0;
+  sigma_tcp_ = options.sigma_tcp;
   auto add = [this](Block b, ceres::CostFunction* cost, std::initializer_list<double*> parameters) {
     costs_.emplace_back(cost);
     b.cost = cost;
     for (double* p : parameters) b.parameters[b.num_parameters++] = p;
     blocks_.push_back(b);
   };
+  const std::vector<int> stays = StayLengths(session, uses_edges);
   for (size_t i = 0; i < session.observations.size(); ++i) {
     const Observation& o = session.observations[i];
     const int k = ToolIndex(session, o.tool);
@@ -138,8 +141,15 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
     if (!uses_edges[i]) {
       b.size = 3;
       b.active = options.drop_point.empty() || !options.drop_point[i];
-      add(b, TcpPointError::Create(rf, pf, *o.tcp_in_sensor, options.sigma_tcp),
+      const RobotNoise robot = session.RobotNoiseOf(o);
+      if (options.robot_noise && !robot.IsZero()) {
+        b.robot = static_cast<int>(robot_points_.size());
+        robot_points_.push_back({rf.toRotationMatrix(), robot, stays[i]});
+      }
+      // Whitened at the initial values (and again by Rewhiten()).
+      add(b, TcpPointError::Create(rf, pf, *o.tcp_in_sensor, sigma_tcp_),
           {rotation_, position_, offsets_[k].data()});
+      WhitenPoint(&blocks_.back());
       continue;
     }
     for (size_t e = 0; e < o.edges.size(); ++e) {
@@ -179,6 +189,55 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
 }
 
 CalibrationProblem::~CalibrationProblem() = default;
+
+Eigen::Matrix3d RobotNoiseCovariance(const RobotNoise& robot,
+                                     const Eigen::Matrix3d& sensor_rotation,
+                                     const Eigen::Matrix3d& flange_rotation,
+                                     const Eigen::Vector3d& tcp_in_flange) {
+  const Eigen::Vector3d a = flange_rotation * tcp_in_flange;
+  const double sigma_rot = robot.sigma_rot_deg * kDegToRad;
+  const Eigen::Matrix3d in_base =
+      robot.sigma_p * robot.sigma_p * Eigen::Matrix3d::Identity() +
+      sigma_rot * sigma_rot * (a.squaredNorm() * Eigen::Matrix3d::Identity() - a * a.transpose());
+  return sensor_rotation.transpose() * in_base * sensor_rotation;
+}
+
+void CalibrationProblem::WhitenPoint(Block* b) {
+  Eigen::Matrix3d sqrt_information;
+  if (b->robot < 0) {
+    // The sensor's noise alone: the diagonal whitening, number for number.
+    b->sqrt_covariance = sigma_tcp_.asDiagonal();
+    sqrt_information = sigma_tcp_.cwiseInverse().asDiagonal();
+  } else {
+    const RobotPoint& robot = robot_points_[b->robot];
+    const Eigen::Matrix3d sensor_rotation =
+        Eigen::Map<const Eigen::Quaterniond>(rotation_).normalized().toRotationMatrix();
+    // A stay of k located TCPs shares one robot error: their mean has
+    // covariance S / k + C_robot, which k blocks of S + k C_robot each carry
+    // exactly (k (S + k C)^-1 = (S / k + C)^-1, and the same normal equations).
+    const Eigen::Matrix3d covariance =
+        Eigen::Matrix3d(sigma_tcp_.cwiseAbs2().asDiagonal()) +
+        robot.stay * RobotNoiseCovariance(robot.noise, sensor_rotation, robot.flange_rotation,
+                                          Eigen::Map<const Eigen::Vector3d>(b->parameters[2]));
+    // C = L L^T (positive definite: sigma_tcp > 0); W = L^-1, so W^T W = C^-1.
+    b->sqrt_covariance = covariance.llt().matrixL();
+    sqrt_information =
+        b->sqrt_covariance.triangularView<Eigen::Lower>().solve(Eigen::Matrix3d::Identity());
+  }
+  // Point blocks are TcpPointError (the constructor above).
+  static_cast<TcpPointError*>(b->cost)->SetSqrtInformation(sqrt_information);
+}
+
+double CalibrationProblem::Rewhiten() {
+  double change = 0.0;
+  for (Block& b : blocks_) {
+    if (b.robot < 0) continue;
+    const Eigen::Matrix3d before = b.sqrt_covariance;
+    WhitenPoint(&b);
+    change = std::max(change, (b.sqrt_covariance - before).norm() / before.norm());
+  }
+  return change;
+}
 
 void CalibrationProblem::Build() {
   ceres::Problem::Options problem_options;
@@ -353,6 +412,24 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
         "the information matrix is not finite at this estimate "
         "(the data overflow the arithmetic)");
   return information;
+}
+
+std::vector<int> StayLengths(const Session& session, const std::vector<bool>& uses_edges) {
+  const auto same_stay = [&](size_t i, size_t j) {
+    const Observation& a = session.observations[i];
+    const Observation& b = session.observations[j];
+    const RobotNoise ra = session.RobotNoiseOf(a), rb = session.RobotNoiseOf(b);
+    return !uses_edges[i] && !uses_edges[j] && a.tool == b.tool &&
+           a.base_from_flange.translation == b.base_from_flange.translation &&
+           a.base_from_flange.rotation.coeffs() == b.base_from_flange.rotation.coeffs() &&
+           ra.sigma_p == rb.sigma_p && ra.sigma_rot_deg == rb.sigma_rot_deg;
+  };
+  std::vector<int> stays(session.observations.size(), 1);
+  for (size_t begin = 0, end = 0; begin < stays.size(); begin = end) {
+    for (end = begin + 1; end < stays.size() && same_stay(begin, end);) ++end;
+    for (size_t i = begin; i < end; ++i) stays[i] = static_cast<int>(end - begin);
+  }
+  return stays;
 }
 
 Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian) {

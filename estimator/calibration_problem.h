@@ -87,6 +87,10 @@ struct ProblemOptions {
   // Noise of a located TCP per axis of {S} and of an edge position, mm.
   Eigen::Vector3d sigma_tcp = Eigen::Vector3d::Constant(0.01);
   double sigma_edge = 0.01;
+  // Add the session's robot pose noise (Session::RobotNoiseOf) to each
+  // located TCP's noise. Off where the sensor's noise is to be estimated
+  // (one variance factor cannot split the two).
+  bool robot_noise = true;
   // Residual blocks left out (outliers): per observation, the point and each
   // edge. Empty means none.
   std::vector<bool> drop_point;
@@ -120,10 +124,14 @@ class CalibrationProblem {
     int edge = -1;          // -1 for a located TCP.
     int tool = -1;          // Session tool index; -1 for a prior.
     int size = 0;           // 3 for a point, 1 for an edge or a prior.
-    double sigma_mm = 0.0;  // For edges and priors; points use sigma_tcp.
+    double sigma_mm = 0.0;  // For edges and priors; points use sqrt_covariance.
+    // A point's L of C = L L^T (its whitening is L^-1): diag(sigma_tcp)
+    // without robot noise.
+    Eigen::Matrix3d sqrt_covariance = Eigen::Matrix3d::Zero();
     bool prior = false;
     bool active = true;                   // In the problem: false for a left-out outlier.
     ceres::CostFunction* cost = nullptr;  // Owned by the problem.
+    int robot = -1;  // A point's index among those with robot noise; -1 for none.
     std::array<double*, 5> parameters{};
     int num_parameters = 0;
   };
@@ -185,9 +193,20 @@ class CalibrationProblem {
 
   int num_observations_used() const { return num_observations_used_; }
 
+  // Whether some located TCP carries robot pose noise: its whitening then
+  // depends on the estimate (RobotNoiseCovariance) and Rewhiten() updates it.
+  bool has_robot_noise() const { return !robot_points_.empty(); }
+  // Whitens each located TCP with robot noise at the current values; returns
+  // the largest change of a whitening relative to its norm (0 without robot
+  // noise).
+  double Rewhiten();
+
  private:
   // A new ceres::Problem of the active blocks, and the layout they estimate.
   void Build();
+  // Sets point block b's sqrt_covariance and its cost's whitening at the
+  // current values.
+  void WhitenPoint(Block* b);
   // The whitened Jacobian of the active blocks over estimated_blocks(),
   // without the loss.
   StatusOr<ceres::CRSMatrix> EvaluateJacobian();
@@ -211,6 +230,15 @@ class CalibrationProblem {
   bool estimates_edge_lag_ = false;
 
   std::vector<Block> blocks_;
+  // Located TCPs with robot noise (Block::robot): flange rotation, noise,
+  // and how many located TCPs share the robot's pose with it (StayLengths).
+  struct RobotPoint {
+    Eigen::Matrix3d flange_rotation;
+    RobotNoise noise;
+    int stay = 1;
+  };
+  std::vector<RobotPoint> robot_points_;
+  Eigen::Vector3d sigma_tcp_;
   std::vector<double*> estimated_blocks_;
   std::vector<int> tangent_sizes_;
   std::vector<std::string> labels_;
@@ -218,6 +246,28 @@ class CalibrationProblem {
   std::vector<int> radius_tools_;
   int num_observations_used_ = 0;
 };
+
+// The covariance in {S} that robot pose noise adds to a located TCP. The
+// reached flange pose is the logged one left-perturbed in {B}, (Exp(dtheta)
+// R_F, p_F + dp), dp ~ N(0, sigma_p^2 I), dtheta ~ N(0, sigma_rot^2 I). The
+// TCP in {B} then moves to first order by dp + dtheta x a, a = R_F t, so the
+// located TCP moves by
+//
+//   dm = R_S^T (dp - [a]x dtheta),
+//
+// and its covariance is R_S^T (sigma_p^2 I + sigma_rot^2 [a]x [a]x^T) R_S,
+// with [a]x [a]x^T = |a|^2 I - a a^T: the rotation noise acts across the tool
+// (a 300 mm tool turns 0.005 deg into 0.026 mm), not along it.
+Eigen::Matrix3d RobotNoiseCovariance(const RobotNoise& robot,
+                                     const Eigen::Matrix3d& sensor_rotation,
+                                     const Eigen::Matrix3d& flange_rotation,
+                                     const Eigen::Vector3d& tcp_in_flange);
+
+// Per observation, how many located TCPs were taken while the robot stayed
+// where it was: the length of the run of consecutive observations with the
+// same tool, the same logged flange pose (bit for bit) and the same robot
+// noise that it belongs to, 1 for an observation that uses its edges.
+std::vector<int> StayLengths(const Session& session, const std::vector<bool>& uses_edges);
 
 // J^T J of a Jacobian, accumulated row by row (it is tall and stays sparse).
 Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian);

@@ -98,6 +98,56 @@ double WhitenedRms(CalibrationProblem* problem, int num_parameters) {
   return std::sqrt(sum / std::max(1, count - num_parameters));
 }
 
+namespace {
+
+// Robot pose noise the session leaves out (or declares too small) is the
+// usual cause of residuals wider than the sensor's noise. Its size per axis
+// at the TCP: the located TCPs' mean squared residual per coordinate (over
+// its dof) less the sensor's mean variance, e^2; else, without located TCPs,
+// sigma^2 (rms^2 - 1). That is a robot position noise sigma_p = e, or a
+// rotation noise acting across the tool's arm |t| on two of the three axes,
+// sigma_rot^2 |t|^2 2/3 = e^2 per axis on average.
+std::string RobotNoiseAdvice(const Session& session, const CalibrationParameters& parameters,
+                             double sigma_mm, double rms_sigma) {
+  double excess_sq = sigma_mm * sigma_mm * (rms_sigma * rms_sigma - 1.0);
+  const std::optional<Eigen::Vector3d> sigma_tcp = session.sensor.TcpSigma();
+  const Pose sensor_from_base = parameters.base_from_sensor.Inverse();
+  double sum_sq = 0.0;
+  int count = 0;
+  for (const Observation& o : session.observations) {
+    if (!o.tcp_in_sensor) continue;
+    const int k = static_cast<int>(session.FindTool(o.tool) - session.tools.data());
+    sum_sq +=
+        (*o.tcp_in_sensor - sensor_from_base * (o.base_from_flange * parameters.tcp_in_flange[k]))
+            .squaredNorm();
+    count += 3;
+  }
+  int unknowns = 6;
+  for (const Tool& t : session.tools) unknowns += t.offset ? 0 : 3;
+  if (sigma_tcp && count > unknowns)
+    excess_sq = sum_sq / (count - unknowns) - sigma_tcp->squaredNorm() / 3.0;
+  const double excess = std::sqrt(std::max(0.0, excess_sq));
+  double arm = 0.0;
+  for (const Eigen::Vector3d& t : parameters.tcp_in_flange) arm = std::max(arm, t.norm());
+  std::string advice = "robot pose noise is the usual cause: " + FormatNumber("%.2g", excess) +
+                       " mm per axis at the TCP beyond the sensor's is a robot repeatability of "
+                       "robot.sigma_p " +
+                       FormatNumber("%.2g", excess) + " mm";
+  if (arm > 0.0)
+    advice += " or robot.sigma_rot_deg " +
+              FormatNumber("%.2g", excess / (arm * std::sqrt(2.0 / 3.0)) * kRadToDeg) +
+              " deg on this " + FormatNumber("%.0f", arm) + " mm tool";
+  if (session.robot)
+    advice += " (the session declares robot.sigma_p " +
+              FormatNumber("%.3g", session.robot->sigma_p) + " mm, robot.sigma_rot_deg " +
+              FormatNumber("%.3g", session.robot->sigma_rot_deg) + " deg)";
+  return advice +
+         ": declare what the robot's data sheet or a repeatability test gives, as \"robot\": " +
+         "{\"sigma_p\": mm, \"sigma_rot_deg\": deg} (docs/FORMAT_NOTES.md)";
+}
+
+}  // namespace
+
 Status MisfitStatus(const std::string& what, const Session& session,
                     const CalibrationParameters& parameters, const ProblemOptions& options,
                     const ceres::Solver::Options& solver, double rms_sigma, double max_rms_sigma) {
@@ -157,9 +207,12 @@ Status MisfitStatus(const std::string& what, const Session& session,
     level("sigma_edge", *session.sensor.sigma_edge);
   std::string implied;
   for (size_t i = 0; i < levels.size(); ++i) implied += (i ? ", and " : "") + levels[i];
+  const double declared =
+      tcp_sigma ? tcp_sigma->maxCoeff() : session.sensor.sigma_edge.value_or(0.0);
   return Status::NotConverged(
-      misfit + ": the residuals imply noise of " + implied +
-      "; if that is the sensor's noise, declare it; otherwise the solution is a wrong local "
+      misfit + ": the residuals imply noise of " + implied + "; " +
+      RobotNoiseAdvice(session, parameters, declared, rms_sigma) +
+      "; if it is the sensor's noise, declare that; otherwise the solution is a wrong local "
       "minimum or the data hold a mistake (units, conventions, a moved sensor or tool)");
 }
 

@@ -32,6 +32,8 @@ Status JointEstimatorOptions::Check() const {
       .Greater("max_outlier_fraction", max_outlier_fraction, 0.0)
       .AtMost("max_outlier_fraction", max_outlier_fraction, 1.0)
       .Greater("max_whitened_rms", max_whitened_rms, 0.0)
+      .Greater("misfit_probability", misfit_probability, 0.0)
+      .Less("misfit_probability", misfit_probability, 1.0)
       .Member("observability", observability.Check())
       .Member("linear", linear.Check())
       .That(solver.IsValid(&solver_error), "solver", solver_error)
@@ -76,20 +78,19 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
   return InitialEstimateFrom(session, LocatedPointsSession(session), options, method);
 }
 
-ResidualSummary SummarizeResiduals(CalibrationProblem* problem, const ProblemOptions& options) {
-  return SummarizeResiduals(*problem, problem->BlockResiduals(), options.sigma_tcp);
+ResidualSummary SummarizeResiduals(CalibrationProblem* problem) {
+  return SummarizeResiduals(*problem, problem->BlockResiduals());
 }
 
 ResidualSummary SummarizeResiduals(const CalibrationProblem& problem,
-                                   const std::vector<Eigen::VectorXd>& residuals,
-                                   const Eigen::Vector3d& sigma_tcp) {
+                                   const std::vector<Eigen::VectorXd>& residuals) {
   ResidualSummary summary;
   double sum_sq_mm = 0.0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
     if (block.prior || !block.active) continue;
     const Eigen::VectorXd mm = block.edge < 0
-                                   ? Eigen::VectorXd(residuals[b].cwiseProduct(sigma_tcp))
+                                   ? Eigen::VectorXd(block.sqrt_covariance * residuals[b])
                                    : Eigen::VectorXd(residuals[b] * block.sigma_mm);
     sum_sq_mm += mm.squaredNorm();
     summary.max = std::max(summary.max, mm.cwiseAbs().maxCoeff());

@@ -45,6 +45,12 @@ struct JointEstimatorOptions {
   // With a known noise level, a converged solution whose whitened residual
   // RMS exceeds this does not fit the data (a wrong local minimum): refused.
   double max_whitened_rms = 3.0;
+  // With a known noise level, a fit whose chi-square (the whitened squared
+  // residuals of the inliers, over their dof) has a survival below this is
+  // refused too: the declared noise cannot explain the residuals (robot pose
+  // noise left out, usually), and the covariance would be overconfident. A
+  // right model is refused once in 1 / misfit_probability sessions.
+  double misfit_probability = 1e-6;
   // Estimate each unknown tool's ball radius from the edges.
   bool estimate_radius = false;
   // Undetermined directions: false gives kUnobservable (exit 3); true
@@ -101,12 +107,11 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
 std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& session);
 
 // Count, RMS and largest magnitude (mm) of the residual components of the
-// active measurement blocks of `problem` (built with `options`) at its values.
-ResidualSummary SummarizeResiduals(CalibrationProblem* problem, const ProblemOptions& options);
-// The same from the problem's BlockResiduals() and the sigma_tcp it was built with.
+// active measurement blocks of `problem` at its values.
+ResidualSummary SummarizeResiduals(CalibrationProblem* problem);
+// The same from the problem's BlockResiduals().
 ResidualSummary SummarizeResiduals(const CalibrationProblem& problem,
-                                   const std::vector<Eigen::VectorXd>& residuals,
-                                   const Eigen::Vector3d& sigma_tcp);
+                                   const std::vector<Eigen::VectorXd>& residuals);
 
 // Chi-square quantile for 1 or 3 degrees of freedom.
 double ChiSquareQuantile(int dof, double probability);

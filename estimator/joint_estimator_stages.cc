@@ -14,18 +14,43 @@
 namespace beamcal {
 namespace {
 
-// Solves `problem` from its current values.
+// Robot pose noise makes a located TCP's covariance C depend on the estimate
+// (RobotNoiseCovariance: on R_S and the tool offset). The solve holds C,
+// re-whitens at the new estimate and solves again until the whitening moves
+// by less than kRewhitenTolerance (relative). That fixed point minimizes
+// sum r^T C^-1 r with C at the estimate; the exact likelihood adds log det
+// C(x) and the change of C^-1 in the quadratic form, whose gradients shift
+// the estimate by O(sigma_rot^2 |R_F t|) (4e-6 mm for 0.005 deg and 300 mm):
+// second order in the noise, so the estimate is the maximum-likelihood one
+// to first order and its covariance is the inverse information at C.
+constexpr double kRewhitenTolerance = 1e-6;
+constexpr int kMaxRewhitenRounds = 8;
+
+// Solves `problem` from its current values (re-whitened as above).
 Status Solve(const ceres::Solver::Options& options, CalibrationProblem* problem,
              ceres::Solver::Summary* summary, JointEstimate* est) {
-  ceres::Solve(options, &problem->problem(), summary);
-  est->iterations += static_cast<int>(summary->iterations.size());
-  if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
-    return Status::NotConverged("the solver failed: " + summary->message);
-  return Status::Ok();
+  for (int round = 0;; ++round) {
+    ceres::Solve(options, &problem->problem(), summary);
+    est->iterations += static_cast<int>(summary->iterations.size());
+    if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
+      return Status::NotConverged("the solver failed: " + summary->message);
+    if (!problem->has_robot_noise() || round + 1 == kMaxRewhitenRounds ||
+        problem->Rewhiten() < kRewhitenTolerance)
+      return Status::Ok();
+  }
 }
 
 const char* MethodOf(const JointEstimatorOptions& options) {
   return options.measurements == MeasurementKind::kEdges ? "joint-edges" : "joint";
+}
+
+// The largest whitened RMS a fit with `dof` degrees of freedom may leave
+// with the noise known: options.max_whitened_rms, or less where the
+// chi-square of the fit would be beyond its 1 - misfit_probability quantile.
+double MaxFitRms(const JointEstimatorOptions& options, int dof) {
+  if (dof <= 0) return options.max_whitened_rms;
+  return std::min(options.max_whitened_rms,
+                  std::sqrt(ChiSquareInverseCdf(1.0 - options.misfit_probability, dof) / dof));
 }
 
 // Robust noise scale (1.4826 x median absolute value) of the whitened
@@ -168,6 +193,7 @@ Session LocatedPointsSession(const Session& session) {
   points.sensor = session.sensor;
   points.tools = session.tools;
   points.priors = session.priors;
+  points.robot = session.robot;
   const std::vector<std::optional<Eigen::Vector3d>> tcps = InitializationPoints(session);
   for (size_t i = 0; i < tcps.size(); ++i) {
     if (!tcps[i]) continue;
@@ -177,6 +203,7 @@ Session LocatedPointsSession(const Session& session) {
     o.tool = source.tool;
     o.base_from_flange = source.base_from_flange;
     o.tcp_in_sensor = tcps[i];
+    o.robot = source.robot;
     points.observations.push_back(std::move(o));
   }
   return points;
@@ -248,6 +275,17 @@ StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOp
   const std::optional<Eigen::Vector3d> tcp_sigma = session.sensor.TcpSigma();
   state.estimate.sigma_known =
       (!state.any_points || tcp_sigma) && (!state.any_edges || session.sensor.sigma_edge);
+  // With the sensor's noise unknown one variance factor scales all of it.
+  state.problem.robot_noise = state.estimate.sigma_known;
+  // The edges of one locate share its pose's robot noise, which their
+  // one-edge residuals cannot carry: refused rather than answered with an
+  // overconfident covariance.
+  for (size_t i = 0; i < uses_edges.size() && state.problem.robot_noise; ++i)
+    if (uses_edges[i] && !session.RobotNoiseOf(session.observations[i]).IsZero())
+      return Status::InvalidInput(
+          "observations[" + std::to_string(i) + "] (id \"" + session.observations[i].id +
+          "\"): the estimate from edges does not model the declared robot pose noise (robot): "
+          "use the located TCPs (method joint, observations with tcp_S)");
 
   state.problem.measurements = options.measurements;
   state.problem.estimate_radius = options.estimate_radius;
@@ -393,13 +431,19 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
                                     : std::to_string(est.outliers.size()) + " of " +
                                           std::to_string(used) +
                                           " observations look like outliers, but " + why;
-  if (scale > max_scale)
-    return MisfitStatus(what, session, state->parameters, state->problem, options.solver, scale,
-                        max_scale);
+  // The noise level the residuals imply, from a fit of every observation:
+  // the inliers' fit may rest on a few of them (robot pose noise left out
+  // made 18 of 21 outliers, and their fit implied ten times the noise).
   CalibrationProblem all(session, state->parameters, state->problem);
-  return MisfitStatus(what, session, state->parameters, state->problem, options.solver,
-                      WhitenedRms(&all, all.num_tangent()), options.max_whitened_rms);
-  return Status::Ok();
+  ceres::Solver::Summary all_summary;
+  JointEstimate all_estimate;
+  const CalibrationParameters at = Solve(options.solver, &all, &all_summary, &all_estimate).ok()
+                                       ? all.Parameters()
+                                       : state->parameters;
+  const int dof = all_summary.num_residuals - all.num_tangent();
+  return MisfitStatus(what, session, at, state->problem, options.solver,
+                      WhitenedRms(&all, all.num_tangent()),
+                      scale > max_scale ? max_scale : MaxFitRms(options, dof));
 }
 
 Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& options,
@@ -459,9 +503,12 @@ Status CheckFit(const Session& session, const JointEstimatorOptions& options, Jo
                                 " iterations: " + est.summary.message);
   }
   if (Status s = CheckPriors(session, options, *state->fit); !s.ok()) return s;
-  if (est.sigma_known && std::sqrt(est.variance_factor) > options.max_whitened_rms)
+  if (!est.sigma_known) return Status::Ok();
+  const double rms = std::sqrt(est.variance_factor);
+  const double max_rms = MaxFitRms(options, state->num_residuals - state->fit->num_tangent());
+  if (rms > max_rms)
     return MisfitStatus(MethodOf(options), session, state->parameters, state->InlierOptions(),
-                        options.solver, std::sqrt(est.variance_factor), options.max_whitened_rms);
+                        options.solver, rms, max_rms);
   return Status::Ok();
 }
 
@@ -486,7 +533,7 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
   const CalibrationParameters& parameters = state->parameters;
   CalibrationResult result;
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  result.residuals = SummarizeResiduals(problem, residuals, state->problem.sigma_tcp);
+  result.residuals = SummarizeResiduals(problem, residuals);
   est.cost_per_observation.assign(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior && problem.blocks()[b].active)

@@ -83,6 +83,8 @@ Status PlanningModel::Update(const Session& session) {
   if (summary.termination_type == ceres::FAILURE)
     return Status::NotConverged("planning estimate: " + summary.message);
   estimate_ = problem.Parameters();
+  // Robot noise: the information with the whitening at this estimate.
+  problem.Rewhiten();
   StatusOr<Eigen::MatrixXd> information = problem.Information(nullptr);
   if (!information.ok())
     return Status::NotConverged("planning estimate: " + information.status().message());
@@ -141,9 +143,22 @@ Eigen::Matrix3d PlanningModel::TcpCovariance(const Pose& flange, int tool) const
   return j * posterior_covariance_ * j.transpose();
 }
 
+Eigen::Matrix3d PlanningModel::NoiseCovariance(const Pose& flange, int tool, int locates) const {
+  const Eigen::Matrix3d sensor = sigma_tcp_.cwiseAbs2().asDiagonal();
+  if (!skeleton_.robot || skeleton_.robot->IsZero()) return sensor / locates;
+  return sensor / locates +
+         RobotNoiseCovariance(*skeleton_.robot, estimate_.base_from_sensor.RotationMatrix(),
+                              flange.RotationMatrix(), estimate_.tcp_in_flange[tool]);
+}
+
 Eigen::MatrixXd PlanningModel::InformationOf(const Pose& flange, int tool, int locates) const {
-  const Eigen::MatrixXd j = sigma_tcp_.cwiseInverse().asDiagonal() * TcpJacobian(flange, tool);
-  return locates * (j.transpose() * j);
+  if (!skeleton_.robot || skeleton_.robot->IsZero()) {
+    // The sensor's noise alone: diagonal, as before robot noise.
+    const Eigen::MatrixXd j = sigma_tcp_.cwiseInverse().asDiagonal() * TcpJacobian(flange, tool);
+    return locates * (j.transpose() * j);
+  }
+  const Eigen::MatrixXd j = TcpJacobian(flange, tool);
+  return j.transpose() * NoiseCovariance(flange, tool, locates).llt().solve(j);
 }
 
 double NormQuantile95(const Eigen::Matrix3d& covariance) {

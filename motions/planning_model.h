@@ -74,7 +74,15 @@ class PlanningModel {
   // covariance.
   Eigen::Vector3d PredictTcp(const Pose& flange, int tool) const;
   Eigen::Matrix3d TcpCovariance(const Pose& flange, int tool) const;
-  // J^T J that `locates` located TCPs of tool `tool` at `flange` would add.
+  // The noise of the mean of `locates` located TCPs of tool `tool` at one
+  // reached `flange` pose, in {S}: the sensor's, over `locates`, plus the
+  // robot's (RobotNoiseCovariance at the estimate), which repeated locates
+  // at one pose do not average.
+  Eigen::Matrix3d NoiseCovariance(const Pose& flange, int tool, int locates = 1) const;
+  // J^T C^-1 J that `locates` located TCPs of tool `tool` at `flange` would
+  // add (C = NoiseCovariance). Rotation noise acts across the tool, so a
+  // long tool gains less from poses where that direction is the one that
+  // determines the unknowns: the planner's choice follows this.
   Eigen::MatrixXd InformationOf(const Pose& flange, int tool, int locates = 1) const;
 
   const Eigen::Vector3d& sigma_tcp() const { return sigma_tcp_; }

@@ -348,8 +348,7 @@ class Executor {
     if (check_innovation && Linear()) {
       // A TCP far outside its prediction means the estimate is wrong: stop
       // before the next move relies on it.
-      const Eigen::Matrix3d s =
-          p.covariance + model_.sigma_tcp().cwiseAbs2().asDiagonal().toDenseMatrix();
+      const Eigen::Matrix3d s = p.covariance + model_.NoiseCovariance(flange_, tool_);
       const double d2 = innovation.dot(s.ldlt().solve(innovation));
       const double limit = options_.sigma_factor + 2.0;
       if (d2 > limit * limit * 3.0)

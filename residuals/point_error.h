@@ -15,9 +15,14 @@ namespace beamcal {
 //   m = R^T (R_F t + p_F - p) + noise,    R = R_S^B, p = p_S^B,
 //
 // with (R_F, p_F) = H_F^B known from the robot. The residual is the
-// difference whitened by the per-axis sigma of a located coordinate:
+// difference whitened by a square-root information W (W^T W = C^-1 for the
+// located TCP's covariance C):
 //
-//   r = diag(1 / sigma) (R^T (R_F t + p_F - p) - m).
+//   r = W (R^T (R_F t + p_F - p) - m).
+//
+// For the sensor's noise alone C = diag(sigma^2) and W = diag(1 / sigma)
+// (as constructed); robot pose noise makes C full (RobotNoiseCovariance in
+// estimator/calibration_problem.h; SetSqrtInformation).
 //
 // Parameters: sensor rotation as an Eigen quaternion (x, y, z, w; used with
 // ceres::EigenQuaternionManifold), sensor position p, tool offset t.
@@ -25,9 +30,10 @@ namespace beamcal {
 // Jacobians (Evaluate; operator() is the autodiff reference the tests
 // compare them with): with y = R_F t + p_F - p and c = R^T y,
 //
-//   dr/dq = W dc/dq (ConjugateRotation),  dr/dp = -W R^T,  dr/dt = W R^T R_F,
+//   dr/dq = W dc/dq (ConjugateRotation),  dr/dp = -W R^T,  dr/dt = W R^T R_F.
 //
-// W = diag(1 / sigma).
+// W is held, not differentiated: the estimator re-whitens at each new
+// estimate (docs/ESTIMATION.md).
 class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
  public:
   TcpPointError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
@@ -35,7 +41,7 @@ class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
       : flange_rotation_(flange_rotation.toRotationMatrix()),
         flange_position_(flange_position),
         tcp_in_sensor_(tcp_in_sensor),
-        inverse_sigma_(sigma.cwiseInverse()) {}
+        sqrt_information_(sigma.cwiseInverse().asDiagonal()) {}
 
   template <typename T>
   bool operator()(const T* const sensor_rotation_ptr, const T* const sensor_position_ptr,
@@ -51,7 +57,7 @@ class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
         sensor_rotation.conjugate() * (tcp_in_base - sensor_position);
 
     Eigen::Map<Eigen::Matrix<T, 3, 1>> residuals(residuals_ptr);
-    residuals = inverse_sigma_.asDiagonal() * (predicted - tcp_in_sensor_);
+    residuals = sqrt_information_ * (predicted - tcp_in_sensor_);
     return true;
   }
 
@@ -67,6 +73,12 @@ class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
                                              const Eigen::Vector3d& flange_position,
                                              const Eigen::Vector3d& tcp_in_sensor,
                                              const Eigen::Vector3d& sigma);
+  // The whitening from now on (the estimator's re-whitening at a new
+  // estimate; a Ceres problem holding this cost sees it at its next
+  // evaluation).
+  void SetSqrtInformation(const Eigen::Matrix3d& sqrt_information) {
+    sqrt_information_ = sqrt_information;
+  }
 
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 
@@ -74,7 +86,7 @@ class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
   const Eigen::Matrix3d flange_rotation_;
   const Eigen::Vector3d flange_position_;
   const Eigen::Vector3d tcp_in_sensor_;
-  const Eigen::Vector3d inverse_sigma_;
+  Eigen::Matrix3d sqrt_information_;
 };
 
 }  // namespace beamcal

@@ -53,18 +53,17 @@ bool TcpPointError::Evaluate(const double* const* parameters, double* residuals,
   const Eigen::Map<const Eigen::Vector3d> sensor_position(parameters[1]);
   const Eigen::Map<const Eigen::Vector3d> tcp_in_flange(parameters[2]);
   const Eigen::Vector3d y = flange_rotation_ * tcp_in_flange + flange_position_ - sensor_position;
+  // A full product: with W diagonal its zeros add exact zeros, so the
+  // numbers are those of the diagonal whitening.
   Eigen::Map<Eigen::Vector3d>{residuals} =
-      inverse_sigma_.asDiagonal() * (rotation.matrix() * y - tcp_in_sensor_);
+      sqrt_information_ * (rotation.matrix() * y - tcp_in_sensor_);
   if (!jacobians) return true;
   using RowMajor34 = Eigen::Matrix<double, 3, 4, Eigen::RowMajor>;
   using RowMajor33 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
-  if (jacobians[0])
-    Eigen::Map<RowMajor34>{jacobians[0]} = inverse_sigma_.asDiagonal() * rotation.Jacobian(y);
-  if (jacobians[1])
-    Eigen::Map<RowMajor33>{jacobians[1]} = -(inverse_sigma_.asDiagonal() * rotation.matrix());
+  if (jacobians[0]) Eigen::Map<RowMajor34>{jacobians[0]} = sqrt_information_ * rotation.Jacobian(y);
+  if (jacobians[1]) Eigen::Map<RowMajor33>{jacobians[1]} = -(sqrt_information_ * rotation.matrix());
   if (jacobians[2])
-    Eigen::Map<RowMajor33>{jacobians[2]} =
-        inverse_sigma_.asDiagonal() * rotation.matrix() * flange_rotation_;
+    Eigen::Map<RowMajor33>{jacobians[2]} = sqrt_information_ * rotation.matrix() * flange_rotation_;
   return true;
 }
 

@@ -25,11 +25,22 @@ Observation PointObservation(const Scenario& s, const Pose& flange, const std::s
   return o;
 }
 
+Pose ReachedPose(const Pose& commanded, const RobotNoise& robot, std::mt19937_64* rng) {
+  if (robot.IsZero()) return commanded;
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Vector3d dp, dtheta;
+  for (int i = 0; i < 3; ++i) dp[i] = robot.sigma_p * n(*rng);
+  for (int i = 0; i < 3; ++i) dtheta[i] = robot.sigma_rot_deg * kDegToRad * n(*rng);
+  return Pose(Eigen::Quaterniond(ExpSO3(dtheta) * commanded.RotationMatrix()),
+              commanded.translation + dp);
+}
+
 Session MakeGeneralSession(const Scenario& s, const GeneralMotionOptions& options,
                            std::mt19937_64* rng) {
   Session session = s.SessionSkeleton();
   if (options.write_sigma && (options.sigma.array() > 0).all())
     session.sensor.sigma_tcp_xyz = options.sigma;
+  if (options.write_robot && !options.robot.IsZero()) session.robot = options.robot;
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const Eigen::Vector3d start_tcp = TrueTcpInSensor(s, s.start_base_from_flange);
   session.observations.reserve(options.poses);
@@ -42,8 +53,11 @@ Session MakeGeneralSession(const Scenario& s, const GeneralMotionOptions& option
       rotation = Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)) * rotation;
       tcp += options.tcp_move_mm * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
     }
-    session.observations.push_back(PointObservation(
-        s, FlangeForTcp(s, rotation, tcp), "pose-" + std::to_string(j), options.sigma, rng));
+    const Pose commanded = FlangeForTcp(s, rotation, tcp);
+    Observation o = PointObservation(s, ReachedPose(commanded, options.robot, rng),
+                                     "pose-" + std::to_string(j), options.sigma, rng);
+    o.base_from_flange = commanded;
+    session.observations.push_back(std::move(o));
   }
   return session;
 }

@@ -22,6 +22,10 @@ struct GeneralMotionOptions {
   double tcp_move_mm = 20.0;       // TCP moves inside the sensor, per axis.
   Eigen::Vector3d sigma = Eigen::Vector3d::Constant(0.01);  // Per axis of {S}; 0: noise-free.
   bool write_sigma = true;  // Put sigma into the session (sigma_tcp_xyz).
+  // The robot reaches each logged pose to this noise (a left perturbation in
+  // {B}, as the session field `robot`); 0: an exact robot, no draws.
+  RobotNoise robot;
+  bool write_robot = true;  // Put robot into the session where it is above 0.
 };
 
 // The TCP of tool `tool` of the scenario in {S} at flange pose `flange`.
@@ -36,8 +40,13 @@ Pose FlangeForTcp(const Scenario& s, const Eigen::Quaterniond& rotation,
 Observation PointObservation(const Scenario& s, const Pose& flange, const std::string& id,
                              const Eigen::Vector3d& sigma, std::mt19937_64* rng, int tool = 0);
 
+// `commanded` reached to the robot noise: (Exp(dtheta) R, p + dp), each
+// component N(0, sigma); `commanded` itself for an exact robot.
+Pose ReachedPose(const Pose& commanded, const RobotNoise& robot, std::mt19937_64* rng);
+
 // options.poses observations of the first tool: the start pose, then general
-// motions from it.
+// motions from it. Each located TCP is that of the reached pose; the session
+// logs the commanded one.
 Session MakeGeneralSession(const Scenario& s, const GeneralMotionOptions& options,
                            std::mt19937_64* rng);
 

@@ -300,6 +300,8 @@ TEST_F(CliBadInputTest, BadFlagValuesOfEveryCommand) {
       {"simulate --target-mm=inf", "--target-mm: inf is not a positive number of mm"},
       {"simulate --seed=-1", "bad value \"-1\" for --seed (uint64)"},
       {"simulate --scenario=moon", "--scenario: \"moon\" is not one of paper, random"},
+      {"simulate --robot-mm=0.00002", "--robot-mm: 2e-05 is not 0 or in [0.0001, 5] mm"},
+      {"simulate --robot-deg=2", "--robot-deg: 2 is not 0 or in [0.0001, 1] deg"},
       {"simulate --plan=shortest", "--plan:"},
       {"simulate --spurious=nan", "--spurious: a probability in [0, 1]"},
       {"simulate --latency-ms=-1", "--latency-ms: in [0, 1000]"},
@@ -327,7 +329,7 @@ TEST_F(CliBadInputTest, BadFlagValuesOfEveryCommand) {
       {"bench --threads=-3", "--threads: 0 (all cores) or more"},
       {"bench --scenario=moon",
        "--scenario: \"moon\" is not one of paper, noise, arc-sweep, random, random-minimal, "
-       "spurious, all"},
+       "spurious, robot-noise, all"},
       {"bench --scenario=paper,,noise", "--scenario: \"\" is not one of paper"},
       {"bench --plots=maybe", "bad value \"maybe\" for --plots (bool)"},
   };

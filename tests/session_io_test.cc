@@ -181,6 +181,7 @@ Session FullSession() {
   s.sensor.sigma_edge = 0.01;
   s.tools = {{"b_tool", 0.6, std::nullopt}, {"a_ref", 3.0, Eigen::Vector3d(1.0 / 3.0, 0, 250)}};
   s.priors.sensor_height = HeightPrior{250.125, 0.02};
+  s.robot = RobotNoise{0.02, 0.005};
   std::mt19937 rng(1);
   for (int i = 0; i < 4; ++i) {
     Observation o;
@@ -190,6 +191,7 @@ Session FullSession() {
     o.base_from_flange = Pose(RandomRotation(&rng), Eigen::Vector3d(600.1 + i, 150.0 / 7.0, 701.5));
     if (i != 2) o.tcp_in_sensor = Eigen::Vector3d(0.1 * i, -0.2, 40.0 + 1e-9 * i);
     if (i >= 1) o.axes = SensorAxes{1.0 * i, -2.0, 40.5, 15.0};
+    if (i == 1) o.robot = RobotNoise{0.0, 1.0 / 3.0};
     if (i >= 2) {
       o.edges.push_back(Edge{2, true, SensorAxes{2.7, -2.0, 40.5, 15.0}, ScanAxis::kY});
       o.edges.push_back(Edge{0, false, SensorAxes{3.6, -2.0, 40.5, 15.0}, ScanAxis::kUnknown});
@@ -217,6 +219,7 @@ void ExpectSameSession(const Session& a, const Session& b) {
     EXPECT_EQ(a.tools[i].offset, b.tools[i].offset);
   }
   EXPECT_EQ(a.priors.sensor_height->value, b.priors.sensor_height->value);
+  EXPECT_EQ(a.robot.has_value(), b.robot.has_value());
   ASSERT_EQ(a.observations.size(), b.observations.size());
   for (size_t i = 0; i < a.observations.size(); ++i) {
     const Observation& x = a.observations[i];
@@ -229,6 +232,9 @@ void ExpectSameSession(const Session& a, const Session& b) {
     EXPECT_EQ(x.base_from_flange.translation, y.base_from_flange.translation);
     EXPECT_EQ(x.tcp_in_sensor, y.tcp_in_sensor);
     EXPECT_EQ(x.axes.has_value(), y.axes.has_value());
+    EXPECT_EQ(x.robot.has_value(), y.robot.has_value());
+    EXPECT_EQ(a.RobotNoiseOf(x).sigma_p, b.RobotNoiseOf(y).sigma_p);
+    EXPECT_EQ(a.RobotNoiseOf(x).sigma_rot_deg, b.RobotNoiseOf(y).sigma_rot_deg);
     ASSERT_EQ(x.edges.size(), y.edges.size());
     for (size_t k = 0; k < x.edges.size(); ++k) {
       EXPECT_EQ(x.edges[k].beam, y.edges[k].beam);
