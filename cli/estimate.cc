@@ -74,6 +74,12 @@ StatusOr<EstimateOptions> OptionsFromFlags() {
     return Status::InvalidInput("--loss: \"" + FLAGS_loss + "\" is not one of none, huber, cauchy");
   options.joint.allow_partial = FLAGS_allow_partial;
   options.joint.estimate_radius = FLAGS_estimate_radius;
+  options.joint.estimate_latency = FLAGS_estimate_latency;
+  if (FLAGS_estimate_latency && options.method != Method::kJoint &&
+      options.method != Method::kJointEdges)
+    return Status::InvalidInput(
+        "--estimate-latency needs --method=joint or joint-edges (the latency comes from the "
+        "edges)");
   if (FLAGS_threads < 0) return Status::InvalidInput("--threads: 0 (all cores) or more");
   if (FLAGS_estimate_radius && options.method != Method::kJointEdges)
     return Status::InvalidInput(

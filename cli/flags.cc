@@ -14,6 +14,10 @@ DEFINE_bool(allow_partial, false,
             "observability.unobservable (with null sigma) instead of exit 3.");
 DEFINE_bool(estimate_radius, false,
             "Estimate each tool's ball radius from the edges (joint-edges).");
+DEFINE_bool(estimate_latency, false,
+            "Estimate the signal latency of a fixed-beam unit's latched edges (needs their "
+            "flange_velocity; joint or joint-edges), starting from sensor.latency_ms; the result "
+            "gives sensor_latency_ms and sensor_latency_sigma_ms.");
 DEFINE_int32(threads, 0, "Worker threads for several sessions or trials (0: all cores).");
 DEFINE_string(scenario, "paper", "paper | random (bench: a list of names, see bench --help).");
 DEFINE_string(plan, "paper", "paper | minimal | check (the shortest check against --calibration).");

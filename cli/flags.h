@@ -10,6 +10,7 @@ DECLARE_string(method);
 DECLARE_string(loss);
 DECLARE_bool(allow_partial);
 DECLARE_bool(estimate_radius);
+DECLARE_bool(estimate_latency);
 DECLARE_int32(threads);
 DECLARE_string(scenario);
 DECLARE_string(plan);

@@ -33,7 +33,8 @@ const std::vector<Command>& Commands() {
        "Estimates the sensor pose and the tool offsets of one session, a folder of sessions or a "
        "comma-separated list; writes the result file(s) to --out (a folder for several sessions, "
        "'-' for stdout with one session) only on success.",
-       {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "threads"},
+       {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "estimate_latency",
+        "threads"},
        RunEstimate,
        {{"session",
          "Session file, a folder of *.json sessions, or a comma-separated list of either."},

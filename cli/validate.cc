@@ -33,8 +33,12 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
     edges += static_cast<int>(o.edges.size());
   }
   out << "session " << path << ": valid\n";
-  if (s.sensor.beams_deg.empty()) {
+  if (s.sensor.NumBeams() == 0) {
     out << "  sensor: beams not given (no edges)";
+  } else if (!s.sensor.beams.empty()) {
+    out << "  sensor: " << s.sensor.beams.size() << " beam lines";
+    for (const BeamLine& b : s.sensor.beams)
+      out << " (point " << Vec3(b.point, 3) << ", dir " << Vec3(b.direction, 4) << ")";
   } else {
     out << "  sensor: " << s.sensor.beams_deg.size() << " beams at";
     for (double b : s.sensor.beams_deg) out << " " << Fixed(b, 1);
@@ -44,6 +48,8 @@ std::string Describe(const std::string& path, const Session& s, const MotionSumm
       << Fixed(s.sensor.sensing_diameter, 1) << " mm";
   if (auto sigma = s.sensor.TcpSigma()) out << ", sigma_tcp " << Vec3(*sigma, 4) << " mm";
   if (s.sensor.sigma_edge) out << ", sigma_edge " << Fixed(*s.sensor.sigma_edge, 4) << " mm";
+  if (!s.sensor.has_travel) out << ", no axes (fixed beams)";
+  if (s.sensor.latency_ms) out << ", latency " << Fixed(*s.sensor.latency_ms, 3) << " ms";
   out << "\n  tools:";
   for (const Tool& t : s.tools) {
     out << " " << t.name << " (radius " << Fixed(t.radius, 3) << " mm, ";

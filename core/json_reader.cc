@@ -13,6 +13,8 @@ namespace json {
 namespace {
 
 constexpr size_t kMaxSuggestedKeyLength = 64;
+// No robot's flange moves faster (mm/s).
+constexpr double kMaxFlangeSpeedMmPerS = 10000.0;
 
 // A norm near 1 needs enough digits to show how far it is from 1.
 std::string FormatNorm(double norm) {
@@ -333,26 +335,28 @@ Status ReadAxes(const Json& v, const std::string& path, const Travel& travel, co
 Status ReadEdge(const Json& v, const std::string& path, const SensorSpec& sensor,
                 const Context& ctx, Edge* edge) {
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
-  ctx.CheckKeys(v, path, {"beam", "blocked", "axes", "scan"});
-  if (sensor.beams_deg.empty())
-    return ctx.Error(path, "an edge needs the sensor's beams: sensor.beams_deg is missing");
+  ctx.CheckKeys(v, path, {"beam", "blocked", "axes", "scan", "flange", "flange_velocity"});
+  if (sensor.NumBeams() == 0)
+    return ctx.Error(
+        path, "an edge needs the sensor's beams: sensor.beams_deg is missing (or sensor.beams)");
   const Json* m;
   BEAMCAL_RETURN_IF_ERROR(Member(v, "beam", true, path, ctx, &m));
   const std::string beam_path = Join(path, "beam");
   if (!m->is_number_integer())
     return ctx.Error(beam_path, std::string("expected a beam index, got ") + m->type_name());
   const auto beam = m->get<std::int64_t>();
-  if (beam < 0 || beam >= static_cast<std::int64_t>(sensor.beams_deg.size()))
+  if (beam < 0 || beam >= sensor.NumBeams())
     return ctx.Error(beam_path, "beam " + std::to_string(beam) +
                                     " does not exist (the sensor has " +
-                                    std::to_string(sensor.beams_deg.size()) + " beams)");
+                                    std::to_string(sensor.NumBeams()) + " beams)");
   edge->beam = static_cast<int>(beam);
   BEAMCAL_RETURN_IF_ERROR(Member(v, "blocked", true, path, ctx, &m));
   BEAMCAL_RETURN_IF_ERROR(
       ExpectType(*m, Json::value_t::boolean, "true or false", Join(path, "blocked"), ctx));
   edge->blocked = m->get<bool>();
-  BEAMCAL_RETURN_IF_ERROR(Member(v, "axes", true, path, ctx, &m));
-  BEAMCAL_RETURN_IF_ERROR(ReadAxes(*m, Join(path, "axes"), sensor.travel, ctx, &edge->axes));
+  // A sensor without travel has no axes: absent axes mean q = 0.
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "axes", sensor.has_travel, path, ctx, &m));
+  if (m) BEAMCAL_RETURN_IF_ERROR(ReadAxes(*m, Join(path, "axes"), sensor.travel, ctx, &edge->axes));
   BEAMCAL_RETURN_IF_ERROR(Member(v, "scan", false, path, ctx, &m));
   if (m) {
     std::string scan;
@@ -367,6 +371,27 @@ Status ReadEdge(const Json& v, const std::string& path, const SensorSpec& sensor
       edge->scan = ScanAxis::kTheta;
     else
       return ctx.Error(Join(path, "scan"), "\"" + scan + "\" is not one of x, y, z, theta");
+  }
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "flange", false, path, ctx, &m));
+  if (m) {
+    Pose flange;
+    BEAMCAL_RETURN_IF_ERROR(ReadPose(*m, Join(path, "flange"), ctx, &flange));
+    edge->base_from_flange = flange;
+  }
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "flange_velocity", false, path, ctx, &m));
+  if (m) {
+    const std::string velocity_path = Join(path, "flange_velocity");
+    if (!edge->base_from_flange)
+      return ctx.Error(velocity_path,
+                       "a velocity without a latched flange pose: give this edge's \"flange\"");
+    Eigen::Vector3d velocity;
+    BEAMCAL_RETURN_IF_ERROR(Vector3(*m, velocity_path, ctx, &velocity));
+    // Faster than any robot's flange: a unit mistake (um/s?), not a speed.
+    if (velocity.norm() > kMaxFlangeSpeedMmPerS)
+      return ctx.Error(velocity_path, "speed " + FormatNumber(velocity.norm()) +
+                                          " mm/s is beyond any robot's (10000 mm/s): is it in "
+                                          "mm/s?");
+    edge->flange_velocity = velocity;
   }
   return Status::Ok();
 }

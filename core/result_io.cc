@@ -326,6 +326,18 @@ Status ReadAdditions(const Json& doc, const Context& ctx, CalibrationResult* r) 
       BEAMCAL_RETURN_IF_ERROR(Required(*m, f.key, "provenance", ctx, String, f.value));
     r->provenance = p;
   }
+  BEAMCAL_RETURN_IF_ERROR(Member(doc, "sensor_latency_ms", false, "", ctx, &m));
+  if (m) {
+    double latency;
+    BEAMCAL_RETURN_IF_ERROR(Number(*m, "sensor_latency_ms", ctx, &latency));
+    r->sensor_latency_ms = latency;
+    BEAMCAL_RETURN_IF_ERROR(Member(doc, "sensor_latency_sigma_ms", false, "", ctx, &m));
+    if (m) {
+      double sigma;
+      BEAMCAL_RETURN_IF_ERROR(NonNegativeNumber(*m, "sensor_latency_sigma_ms", ctx, &sigma));
+      r->sensor_latency_sigma_ms = sigma;
+    }
+  }
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "truth_error", false, "", ctx, &m));
   if (!m) return Status::Ok();
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, "truth_error", ctx));
@@ -370,6 +382,11 @@ StatusOr<std::string> ResultToJson(const CalibrationResult& r) {
     doc["notes"] = notes;
   }
   if (r.truth_error) doc["truth_error"] = TruthErrorJson(*r.truth_error);
+  if (r.sensor_latency_ms) {
+    doc["sensor_latency_ms"] = *r.sensor_latency_ms;
+    doc["sensor_latency_sigma_ms"] =
+        r.sensor_latency_sigma_ms ? Json(*r.sensor_latency_sigma_ms) : Json();
+  }
   return json::DumpFinite(doc);
 }
 

@@ -1,5 +1,7 @@
 #include "core/session.h"
 
+#include <cmath>
+
 namespace beamcal {
 
 const char* ScanAxisName(ScanAxis axis) {
@@ -16,6 +18,16 @@ const char* ScanAxisName(ScanAxis axis) {
       break;
   }
   return "";
+}
+
+BeamLine BeamLineAtDeg(double deg) {
+  BeamLine line;
+  line.direction = Eigen::Vector3d(std::cos(deg * kDegToRad), std::sin(deg * kDegToRad), 0.0);
+  return line;
+}
+
+BeamLine SensorSpec::Beam(int k) const {
+  return beams.empty() ? BeamLineAtDeg(beams_deg[k]) : beams[k];
 }
 
 void AddTruthError(const Session& session, CalibrationResult* result) {

@@ -31,12 +31,31 @@ struct Travel {
   }
 };
 
+// A beam's centre line in {R}: through `point`, along the unit vector
+// `direction` (file key "dir").
+struct BeamLine {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitX();
+};
+
+// The beam of beams_deg `deg`: through R's origin along (cos a, sin a, 0).
+BeamLine BeamLineAtDeg(double deg);
+
 struct SensorSpec {
   // Direction of each beam in {R}'s xy-plane, from x_R; all pass through R's origin.
   std::vector<double> beams_deg{45.0, 135.0};
+  // General beam lines (FORMAT.md, fixed-beam sensors: `sensor.beams`), in
+  // place of beams_deg when not empty.
+  std::vector<BeamLine> beams;
   double beam_width = 0.0;
   double sensing_diameter = 210.0;
   Travel travel;
+  // False for a sensor without `travel` (a fixed-beam unit): it has no axes,
+  // and every absent `axes` means q = 0.
+  bool has_travel = true;
+  // A known signal latency (ms): a latched flange position is the position
+  // at the true transition plus flange_velocity * latency.
+  std::optional<double> latency_ms;
   // 1-sigma of each located TCP coordinate, mm. sigma_tcp_xyz (an optional
   // extension of FORMAT.md) gives one value per axis of {S} and wins over it.
   std::optional<double> sigma_tcp;
@@ -53,6 +72,11 @@ struct SensorSpec {
   // Radius of the central circle the TCP must stay in: that circle's
   // diameter is half the sensing diameter (52.5 mm for 210 mm).
   double CentralCircleRadius() const { return sensing_diameter / 4.0; }
+
+  // The number of beams and beam k's line, from `beams` or beams_deg (point
+  // 0, dir (cos a, sin a, 0)).
+  int NumBeams() const { return static_cast<int>(beams.empty() ? beams_deg.size() : beams.size()); }
+  BeamLine Beam(int k) const;
 };
 
 // A ball-nosed pin: sphere of `radius` centred on the TCP, shank of the same
@@ -78,12 +102,16 @@ enum class ScanAxis { kUnknown, kX, kY, kZ, kTheta };
 const char* ScanAxisName(ScanAxis axis);  // "x", "y", "z", "theta", "".
 
 // A beam state change: at sensor axes `axes`, beam `beam` became blocked
-// (true) or clear (false).
+// (true) or clear (false). On a fixed-beam unit the robot moves: the flange
+// pose latched at the transition, and the flange's linear velocity in {B}
+// (mm/s) there.
 struct Edge {
   int beam = 0;
   bool blocked = false;
   SensorAxes axes;
   ScanAxis scan = ScanAxis::kUnknown;
+  std::optional<Pose> base_from_flange;
+  std::optional<Eigen::Vector3d> flange_velocity;
 };
 
 // One TCP location.
@@ -91,7 +119,11 @@ struct Observation {
   std::string id;
   std::string tool;   // Filled in by the reader when the session has one tool.
   std::string stage;  // Free label; estimators never rely on it.
+  // The flange pose when the TCP was located. An observation whose every
+  // edge has its own latched flange may have none (has_flange false); it
+  // then holds the first edge's.
   Pose base_from_flange;
+  bool has_flange = true;
   std::optional<SensorAxes> axes;
   std::optional<Eigen::Vector3d> tcp_in_sensor;
   std::vector<Edge> edges;
@@ -193,6 +225,10 @@ struct CalibrationResult {
   std::string termination;
   double time_ms = 0.0;
   std::optional<TruthError> truth_error;
+  // The signal latency of latched edges where it was estimated, ms, and its
+  // 1-sigma (nullopt where undetermined).
+  std::optional<double> sensor_latency_ms;
+  std::optional<double> sensor_latency_sigma_ms;
   // Free-form notes of the method (e.g. which height source a closed form
   // used); written under "notes".
   std::vector<std::pair<std::string, std::string>> notes;

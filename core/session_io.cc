@@ -1,6 +1,7 @@
 #include "core/session_io.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <unordered_map>
@@ -17,6 +18,10 @@ namespace {
 // How far beyond the sensing circle and the z travel a located TCP may lie
 // (mm, besides the ball's radius and 5 sigma): rounding in a driver's report.
 constexpr double kVisibilityMarginMm = 1.0;
+// Longer than any beam signal's latency (ms): a unit mistake.
+constexpr double kMaxLatencyMs = 1000.0;
+// A beam direction shorter than this is no direction.
+constexpr double kMinBeamDirNorm = 1e-9;
 
 using json::AxesJson;
 using json::CheckHeader;
@@ -44,12 +49,44 @@ using json::UnknownKeys;
 using json::Vec;
 using json::Vector3;
 
+// sensor.beams: general beam lines in {R}, in place of beams_deg.
+Status ReadBeamLines(const Json& v, bool has_beams_deg, const Context& ctx, SensorSpec* sensor) {
+  const std::string path = Join("sensor", "beams");
+  const Json* m;
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "beams", false, "sensor", ctx, &m));
+  sensor->beams.clear();
+  if (!m) return Status::Ok();
+  if (has_beams_deg)
+    return ctx.Error(path, "sensor.beams_deg is given too: give the beams one way only");
+  if (!m->is_array() || m->empty() || m->size() > 8)
+    return ctx.Error(path, "expected an array of 1 to 8 beam lines");
+  sensor->beams.resize(m->size());
+  for (size_t i = 0; i < m->size(); ++i) {
+    const std::string beam_path = Index(path, i);
+    const Json& beam = (*m)[i];
+    BEAMCAL_RETURN_IF_ERROR(ExpectObject(beam, beam_path, ctx));
+    ctx.CheckKeys(beam, beam_path, {"point", "dir"});
+    BeamLine& line = sensor->beams[i];
+    const Json* f;
+    BEAMCAL_RETURN_IF_ERROR(Member(beam, "point", true, beam_path, ctx, &f));
+    BEAMCAL_RETURN_IF_ERROR(Vector3(*f, Join(beam_path, "point"), ctx, &line.point));
+    BEAMCAL_RETURN_IF_ERROR(Member(beam, "dir", true, beam_path, ctx, &f));
+    BEAMCAL_RETURN_IF_ERROR(Vector3(*f, Join(beam_path, "dir"), ctx, &line.direction));
+    // Any length is a direction, but not zero (or so short that its
+    // direction is rounding).
+    if (!(line.direction.norm() > kMinBeamDirNorm))
+      return ctx.Error(Join(beam_path, "dir"), "has zero length: a beam needs a direction");
+    line.direction.normalize();
+  }
+  return Status::Ok();
+}
+
 Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
   const std::string path = "sensor";
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
   ctx.CheckKeys(v, path,
-                {"beams_deg", "beam_width", "sensing_diameter", "travel", "sigma_tcp",
-                 "sigma_tcp_xyz", "sigma_edge"});
+                {"beams_deg", "beams", "beam_width", "sensing_diameter", "travel", "sigma_tcp",
+                 "sigma_tcp_xyz", "sigma_edge", "latency_ms"});
   const Json* m;
   // Only edges need the beams: a session of located TCPs may leave them out
   // (beams_deg is then empty, and an edge is refused).
@@ -63,6 +100,7 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
     for (size_t i = 0; i < m->size(); ++i)
       BEAMCAL_RETURN_IF_ERROR(Number((*m)[i], Index(beams_path, i), ctx, &sensor->beams_deg[i]));
   }
+  BEAMCAL_RETURN_IF_ERROR(ReadBeamLines(v, m != nullptr, ctx, sensor));
 
   BEAMCAL_RETURN_IF_ERROR(Member(v, "beam_width", false, path, ctx, &m));
   if (m)
@@ -74,6 +112,7 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
         PositiveNumber(*m, Join(path, "sensing_diameter"), ctx, &sensor->sensing_diameter));
 
   BEAMCAL_RETURN_IF_ERROR(Member(v, "travel", false, path, ctx, &m));
+  sensor->has_travel = m != nullptr;
   if (m) {
     const std::string travel_path = Join(path, "travel");
     BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, travel_path, ctx));
@@ -116,6 +155,17 @@ Status ReadSensor(const Json& v, const Context& ctx, SensorSpec* sensor) {
     double s;
     BEAMCAL_RETURN_IF_ERROR(Sigma(*m, Join(path, "sigma_edge"), ctx, &s));
     sensor->sigma_edge = s;
+  }
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "latency_ms", false, path, ctx, &m));
+  if (m) {
+    double latency;
+    const std::string latency_path = Join(path, "latency_ms");
+    BEAMCAL_RETURN_IF_ERROR(Number(*m, latency_path, ctx, &latency));
+    if (std::abs(latency) > kMaxLatencyMs)
+      return ctx.Error(latency_path, FormatNumber(latency) +
+                                         " ms is no beam signal's latency (at most " +
+                                         FormatNumber(kMaxLatencyMs) + " ms): is it in ms?");
+    sensor->latency_ms = latency;
   }
   return Status::Ok();
 }
@@ -214,6 +264,21 @@ Status CheckVisible(const Observation& obs, const Session& session, const Contex
   return Status::Ok();
 }
 
+// An observation needs its own flange pose unless every edge latched one
+// (and it has no located TCP, which is at the observation's flange). Without
+// one it holds the first edge's (Observation::has_flange).
+Status CheckFlange(const Context* ctx, Observation* obs) {
+  if (obs->has_flange) return Status::Ok();
+  if (obs->tcp_in_sensor)
+    return ctx->Error("flange", "missing: a located tcp_S needs the flange pose it was located at");
+  for (size_t i = 0; i < obs->edges.size(); ++i)
+    if (!obs->edges[i].base_from_flange)
+      return ctx->Error("flange", "missing, and edges[" + std::to_string(i) +
+                                      "] has no flange of its own: give one or the other");
+  obs->base_from_flange = *obs->edges.front().base_from_flange;
+  return Status::Ok();
+}
+
 // Tool names, for lookups that stay fast with many tools.
 using ToolNames = std::unordered_set<std::string>;
 
@@ -241,8 +306,9 @@ Status ReadObservation(const Json& v, const Session& session, const ToolNames& t
   BEAMCAL_RETURN_IF_ERROR(Member(v, "stage", false, "", *ctx, &m));
   if (m) BEAMCAL_RETURN_IF_ERROR(String(*m, "stage", *ctx, &obs->stage));
 
-  BEAMCAL_RETURN_IF_ERROR(Member(v, "flange", true, "", *ctx, &m));
-  BEAMCAL_RETURN_IF_ERROR(ReadPose(*m, "flange", *ctx, &obs->base_from_flange));
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "flange", false, "", *ctx, &m));
+  obs->has_flange = m != nullptr;
+  if (m) BEAMCAL_RETURN_IF_ERROR(ReadPose(*m, "flange", *ctx, &obs->base_from_flange));
 
   BEAMCAL_RETURN_IF_ERROR(Member(v, "axes", false, "", *ctx, &m));
   if (m) {
@@ -266,6 +332,7 @@ Status ReadObservation(const Json& v, const Session& session, const ToolNames& t
   }
   if (!obs->tcp_in_sensor && obs->edges.empty())
     return ctx->Error("", "has neither tcp_S nor edges: nothing was measured");
+  BEAMCAL_RETURN_IF_ERROR(CheckFlange(ctx, obs));
   if (obs->tcp_in_sensor) BEAMCAL_RETURN_IF_ERROR(CheckVisible(*obs, session, *ctx));
   return Status::Ok();
 }
@@ -395,11 +462,19 @@ StatusOr<std::string> SessionToJson(const Session& session) {
   if (!s.beams_deg.empty()) sensor["beams_deg"] = s.beams_deg;
   sensor["beam_width"] = s.beam_width;
   sensor["sensing_diameter"] = s.sensing_diameter;
+  if (!s.beams.empty()) {
+    Json beams = Json::array();
+    for (const BeamLine& b : s.beams)
+      beams.push_back(Json{{"point", Vec(b.point)}, {"dir", Vec(b.direction)}});
+    sensor["beams"] = beams;
+  }
   auto range = [](const AxisRange& r) { return Json::array({r.min, r.max}); };
-  sensor["travel"] = Json{{"x", range(s.travel.x)},
-                          {"y", range(s.travel.y)},
-                          {"z", range(s.travel.z)},
-                          {"theta_deg", range(s.travel.theta_deg)}};
+  if (s.has_travel)
+    sensor["travel"] = Json{{"x", range(s.travel.x)},
+                            {"y", range(s.travel.y)},
+                            {"z", range(s.travel.z)},
+                            {"theta_deg", range(s.travel.theta_deg)}};
+  if (s.latency_ms) sensor["latency_ms"] = *s.latency_ms;
   if (s.sigma_tcp) sensor["sigma_tcp"] = *s.sigma_tcp;
   if (s.sigma_tcp_xyz) sensor["sigma_tcp_xyz"] = Vec(*s.sigma_tcp_xyz);
   if (s.sigma_edge) sensor["sigma_edge"] = *s.sigma_edge;
@@ -420,14 +495,19 @@ StatusOr<std::string> SessionToJson(const Session& session) {
   for (const Observation& o : session.observations) {
     Json obs{{"id", o.id}, {"tool", o.tool}};
     if (!o.stage.empty()) obs["stage"] = o.stage;
-    obs["flange"] = PoseJson(o.base_from_flange);
+    if (o.has_flange) obs["flange"] = PoseJson(o.base_from_flange);
     if (o.axes) obs["axes"] = AxesJson(*o.axes);
     if (o.tcp_in_sensor) obs["tcp_S"] = Vec(*o.tcp_in_sensor);
     if (!o.edges.empty()) {
       Json edges = Json::array();
       for (const Edge& e : o.edges) {
-        Json edge{{"beam", e.beam}, {"blocked", e.blocked}, {"axes", AxesJson(e.axes)}};
+        Json edge{{"beam", e.beam}, {"blocked", e.blocked}};
+        // Without travel, absent axes mean q = 0.
+        if (s.has_travel || e.axes.Position() != Eigen::Vector3d::Zero() || e.axes.theta_deg != 0)
+          edge["axes"] = AxesJson(e.axes);
         if (e.scan != ScanAxis::kUnknown) edge["scan"] = ScanAxisName(e.scan);
+        if (e.base_from_flange) edge["flange"] = PoseJson(*e.base_from_flange);
+        if (e.flange_velocity) edge["flange_velocity"] = Vec(*e.flange_velocity);
         edges.push_back(edge);
       }
       obs["edges"] = edges;

@@ -235,9 +235,9 @@ Status ReadBeams(const Json& v, const SensorSpec& sensor, const Context& ctx,
   const Json* m;
   BEAMCAL_RETURN_IF_ERROR(Member(v, "blocked", true, "", ctx, &m));
   BEAMCAL_RETURN_IF_ERROR(json::ExpectType(*m, Json::value_t::array, "an array", "blocked", ctx));
-  if (m->size() != sensor.beams_deg.size())
+  if (m->size() != static_cast<size_t>(sensor.NumBeams()))
     return ctx.Error("blocked", "has " + std::to_string(m->size()) + " states; the sensor has " +
-                                    std::to_string(sensor.beams_deg.size()) + " beams");
+                                    std::to_string(sensor.NumBeams()) + " beams");
   blocked->resize(m->size());
   for (size_t i = 0; i < m->size(); ++i) {
     bool b = false;

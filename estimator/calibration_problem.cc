@@ -7,6 +7,7 @@
 #include "core/option_check.h"
 #include "glog/logging.h"
 #include "residuals/edge_error.h"
+#include "residuals/latched_edge_error.h"
 #include "residuals/point_error.h"
 #include "residuals/prior_error.h"
 #include "residuals/tangent_prior_error.h"
@@ -19,6 +20,7 @@ CalibrationParameters CalibrationParameters::FromSession(const Session& session)
     p.tcp_in_flange.push_back(tool.offset ? *tool.offset : Eigen::Vector3d::Zero());
     p.radius.push_back(tool.radius);
   }
+  p.latency_ms = session.sensor.latency_ms.value_or(0.0);
   return p;
 }
 
@@ -27,7 +29,7 @@ bool CalibrationParameters::AllFinite() const {
       base_from_sensor.translation.allFinite() && base_from_sensor.rotation.coeffs().allFinite();
   for (const Eigen::Vector3d& t : tcp_in_flange) finite = finite && t.allFinite();
   for (double r : radius) finite = finite && std::isfinite(r);
-  return finite && std::isfinite(edge_lag);
+  return finite && std::isfinite(edge_lag) && std::isfinite(latency_ms);
 }
 
 Eigen::VectorXd ParameterLayout::TangentToPhysical() const {
@@ -39,6 +41,7 @@ Eigen::VectorXd ParameterLayout::TangentToPhysical() const {
 Eigen::VectorXd ParameterLayout::TangentToMetric() const {
   Eigen::VectorXd scale = Eigen::VectorXd::Ones(size());
   scale.segment<3>(kRotation).setConstant(2.0 * kLeverArmMm);
+  if (latency) scale(Latency()) = latency_mm_per_ms;
   return scale;
 }
 
@@ -95,7 +98,9 @@ int ToolIndex(const Session& session, const std::string& name) {
 
 CalibrationProblem::CalibrationProblem(const Session& session, const CalibrationParameters& initial,
                                        const ProblemOptions& options)
-    : estimate_radius_(options.estimate_radius), estimate_edge_lag_(options.estimate_edge_lag) {
+    : estimate_radius_(options.estimate_radius),
+      estimate_edge_lag_(options.estimate_edge_lag),
+      estimate_latency_(options.estimate_latency) {
   BEAMCAL_CHECK_OPTIONS(options);
   // `initial` is made from this session (CalibrationParameters::FromSession).
   CHECK_EQ(initial.tcp_in_flange.size(), session.tools.size());
@@ -110,6 +115,9 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
   offsets_.resize(session.tools.size());
   radii_ = initial.radius;
   edge_lag_ = initial.edge_lag;
+  // A known latency is the session's, corrected for (held constant).
+  latency_ms_ =
+      options.estimate_latency ? initial.latency_ms : session.sensor.latency_ms.value_or(0.0);
   for (size_t k = 0; k < session.tools.size(); ++k)
     Eigen::Map<Eigen::Vector3d>{offsets_[k].data()} =
         session.tools[k].offset ? *session.tools[k].offset : initial.tcp_in_flange[k];
@@ -127,6 +135,8 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
     for (double* p : parameters) b.parameters[b.num_parameters++] = p;
     blocks_.push_back(b);
   };
+  double speed_sq_sum = 0.0;
+  int num_velocities = 0;
   for (size_t i = 0; i < session.observations.size(); ++i) {
     const Observation& o = session.observations[i];
     const int k = ToolIndex(session, o.tool);
@@ -148,20 +158,34 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
       b.size = 1;
       b.sigma_mm = options.sigma_edge;
       b.active = options.drop_edge.empty() || !options.drop_edge[i][e];
-      const double beam_deg = session.sensor.beams_deg[edge.beam];
-      if (with_lag) {
+      const BeamLine beam = session.sensor.Beam(edge.beam);
+      if (edge.base_from_flange) {
+        const Eigen::Vector3d velocity = edge.flange_velocity.value_or(Eigen::Vector3d::Zero());
+        if (edge.flange_velocity) {
+          speed_sq_sum += velocity.squaredNorm();
+          ++num_velocities;
+        }
+        b.latched = true;
         add(b,
-            BeamEdgeLagError::Create(rf, pf, edge.axes, beam_deg, half_width, edge.scan,
-                                     edge.blocked, options.sigma_edge),
+            LatchedEdgeError::Create(*edge.base_from_flange, velocity, edge.axes, beam, half_width,
+                                     options.sigma_edge),
+            {rotation_, position_, offsets_[k].data(), &radii_[k], &latency_ms_});
+        b.latched = false;
+      } else if (with_lag) {
+        add(b,
+            BeamEdgeLagError::Create(rf, pf, edge.axes, beam, half_width, edge.scan, edge.blocked,
+                                     options.sigma_edge),
             {rotation_, position_, offsets_[k].data(), &radii_[k], &edge_lag_});
       } else {
         add(b,
-            BeamEdgeError::Create(rf, pf, edge.axes, beam_deg, half_width, edge.scan,
+            BeamEdgeError::Create(rf, pf, edge.axes, beam, half_width, edge.scan,
                                   options.sigma_edge),
             {rotation_, position_, offsets_[k].data(), &radii_[k]});
       }
     }
   }
+  // mm/s to mm/ms.
+  if (num_velocities > 0) latency_mm_per_ms_ = 1e-3 * std::sqrt(speed_sq_sum / num_velocities);
   if (session.priors.sensor_height) {
     Block b;
     b.observation = -1;
@@ -254,6 +278,18 @@ void CalibrationProblem::Build() {
       problem_->SetParameterBlockConstant(&edge_lag_);
     }
   }
+  // Only velocities give the latency a derivative: without, it stays put.
+  estimates_latency_ = false;
+  if (problem_->HasParameterBlock(&latency_ms_)) {
+    if (estimate_latency_ && latency_mm_per_ms_ > 0.0) {
+      estimated_blocks_.push_back(&latency_ms_);
+      tangent_sizes_.push_back(1);
+      labels_.push_back("latency_ms");
+      estimates_latency_ = true;
+    } else {
+      problem_->SetParameterBlockConstant(&latency_ms_);
+    }
+  }
 }
 
 void CalibrationProblem::SetLoss(LossType type, double scale) {
@@ -288,6 +324,7 @@ void CalibrationProblem::AddTangentPrior(const Eigen::MatrixXd& directions,
   }
   for (int k : radius_tools_) values.push_back({anchor.radius[k]});
   if (estimates_edge_lag_) values.push_back({anchor.edge_lag});
+  if (estimates_latency_) values.push_back({anchor.latency_ms});
   tangent_prior_.reset(TangentPriorError::Create(directions, values, 1.0));
   problem_->AddResidualBlock(tangent_prior_.get(), nullptr, estimated_blocks_);
 }
@@ -301,6 +338,7 @@ CalibrationParameters CalibrationProblem::Parameters() const {
     p.tcp_in_flange.push_back(Eigen::Map<const Eigen::Vector3d>(t.data()));
   p.radius = radii_;
   p.edge_lag = edge_lag_;
+  p.latency_ms = latency_ms_;
   return p;
 }
 

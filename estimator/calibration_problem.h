@@ -29,6 +29,9 @@ struct CalibrationParameters {
   // The edges' lag along their scan, mm (beam latency x scan speed;
   // BeamEdgeLagError). 0 unless estimated.
   double edge_lag = 0.0;
+  // The latency of latched edges (LatchedEdgeError), ms: the session's known
+  // latency_ms, or estimated.
+  double latency_ms = 0.0;
 
   // Every tool at the session's values: reference offsets, zero otherwise.
   static CalibrationParameters FromSession(const Session& session);
@@ -52,7 +55,8 @@ constexpr double kLeverArmMm = 100.0;
 // problem (the rows of its information and covariance): the sensor rotation
 // (3; tangent d of ceres::EigenQuaternionManifold, half the rotation angle),
 // the sensor position (3), per unknown tool its offset (3), per estimated
-// radius the radius (1), then the edge lag (1) if estimated.
+// radius the radius (1), then the edge lag (1) and the latency (1, ms) if
+// estimated.
 struct ParameterLayout {
   static constexpr int kRotation = 0;
   static constexpr int kPosition = 3;
@@ -60,12 +64,18 @@ struct ParameterLayout {
   int num_offsets = 0;
   int num_radii = 0;
   bool edge_lag = false;
+  bool latency = false;
+  // The latched edges' RMS flange speed, mm/ms: what one ms of latency moves
+  // an edge (its metric for the observability analysis).
+  double latency_mm_per_ms = 0.0;
 
-  // First coordinate of the j-th offset / radius block, and of the lag.
+  // First coordinate of the j-th offset / radius block, of the lag and of
+  // the latency.
   int Offset(int j) const { return 6 + 3 * j; }
   int Radius(int j) const { return 6 + 3 * num_offsets + j; }
   int EdgeLag() const { return 6 + 3 * num_offsets + num_radii; }
-  int size() const { return 6 + 3 * num_offsets + num_radii + (edge_lag ? 1 : 0); }
+  int Latency() const { return EdgeLag() + (edge_lag ? 1 : 0); }
+  int size() const { return Latency() + (latency ? 1 : 0); }
 
   // Per coordinate, tangent to physical units: the full rotation angle
   // dtheta = 2 d (rad), lengths as they are (mm).
@@ -84,6 +94,9 @@ struct ProblemOptions {
   bool estimate_radius = false;
   // Estimate the edges' lag (one for the session) from the edges.
   bool estimate_edge_lag = false;
+  // Estimate the latency of the latched edges (those with a flange velocity)
+  // rather than hold it at the session's latency_ms.
+  bool estimate_latency = false;
   // Noise of a located TCP per axis of {S} and of an edge position, mm.
   Eigen::Vector3d sigma_tcp = Eigen::Vector3d::Constant(0.01);
   double sigma_edge = 0.01;
@@ -122,6 +135,9 @@ class CalibrationProblem {
     int size = 0;           // 3 for a point, 1 for an edge or a prior.
     double sigma_mm = 0.0;  // For edges and priors; points use sigma_tcp.
     bool prior = false;
+    // A latched edge (LatchedEdgeError): it depends on the sensor rotation
+    // through more than the predicted TCP (the flange origin, the path).
+    bool latched = false;
     bool active = true;                   // In the problem: false for a left-out outlier.
     ceres::CostFunction* cost = nullptr;  // Owned by the problem.
     std::array<double*, 5> parameters{};
@@ -154,19 +170,21 @@ class CalibrationProblem {
   const std::vector<double*>& estimated_blocks() const { return estimated_blocks_; }
   // Tangent sizes of estimated_blocks() and their labels (one per tangent
   // coordinate): rot_x, rot_y, rot_z, p_x, p_y, p_z, <tool>.x, ..., <tool>.radius,
-  // edge_lag.
+  // edge_lag, latency_ms.
   const std::vector<int>& tangent_sizes() const { return tangent_sizes_; }
   const std::vector<std::string>& labels() const { return labels_; }
   int num_tangent() const { return static_cast<int>(labels_.size()); }
   ParameterLayout layout() const {
     return {static_cast<int>(offset_tools_.size()), static_cast<int>(radius_tools_.size()),
-            estimates_edge_lag_};
+            estimates_edge_lag_, estimates_latency_, latency_mm_per_ms_};
   }
   // Session tool index of each tool offset / radius block.
   const std::vector<int>& offset_tools() const { return offset_tools_; }
   const std::vector<int>& radius_tools() const { return radius_tools_; }
   // Whether the edge lag is estimated (the last tangent coordinate).
   bool estimates_edge_lag() const { return estimates_edge_lag_; }
+  // Whether the latency is estimated (after the lag).
+  bool estimates_latency() const { return estimates_latency_; }
 
   // Whitened residuals of every block of blocks() (left out or not) without
   // the loss, in blocks() order, at the current values.
@@ -197,6 +215,7 @@ class CalibrationProblem {
   std::vector<bool> reference_tools_;
   const bool estimate_radius_;
   const bool estimate_edge_lag_;
+  const bool estimate_latency_;
   std::vector<std::unique_ptr<ceres::CostFunction>> costs_;
   std::unique_ptr<ceres::LossFunctionWrapper> loss_;
   std::unique_ptr<ceres::CostFunction> tangent_prior_;
@@ -209,6 +228,9 @@ class CalibrationProblem {
   std::vector<double> radii_;
   double edge_lag_ = 0.0;
   bool estimates_edge_lag_ = false;
+  double latency_ms_ = 0.0;
+  bool estimates_latency_ = false;
+  double latency_mm_per_ms_ = 0.0;
 
   std::vector<Block> blocks_;
   std::vector<double*> estimated_blocks_;

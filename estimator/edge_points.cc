@@ -12,6 +12,10 @@ std::optional<Eigen::Vector3d> FitTcpToEdges(const Observation& observation,
                                              const SensorSpec& sensor, double radius) {
   const double half_width = 0.5 * sensor.beam_width;
   if (observation.edges.size() < 3 || radius + half_width <= 0.0) return std::nullopt;
+  // Edges latched while the robot moved have no one flange pose to locate
+  // the TCP at.
+  for (const Edge& e : observation.edges)
+    if (e.base_from_flange) return std::nullopt;
 
   // With identity sensor and flange poses the "tool offset" of BeamEdgeError
   // is the TCP in {S} itself.
@@ -29,7 +33,7 @@ std::optional<Eigen::Vector3d> FitTcpToEdges(const Observation& observation,
   for (const Edge& e : observation.edges) {
     problem.AddResidualBlock(
         BeamEdgeError::Create(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), e.axes,
-                              sensor.beams_deg[e.beam], half_width, e.scan, 1.0),
+                              sensor.Beam(e.beam), half_width, e.scan, 1.0),
         nullptr, rotation, position, tcp.data(), &radius_block);
   }
   problem.SetParameterBlockConstant(rotation);

@@ -47,6 +47,9 @@ struct JointEstimatorOptions {
   double max_whitened_rms = 3.0;
   // Estimate each unknown tool's ball radius from the edges.
   bool estimate_radius = false;
+  // Estimate the signal latency of latched edges (needs their flange
+  // velocities), starting from the session's latency_ms.
+  bool estimate_latency = false;
   // Undetermined directions: false gives kUnobservable (exit 3); true
   // estimates the rest and reports them (null sigma).
   bool allow_partial = false;

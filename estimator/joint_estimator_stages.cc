@@ -158,6 +158,20 @@ ProblemOptions JointState::InlierOptions() const {
   return inliers;
 }
 
+bool HasLatchedEdges(const Session& session) {
+  for (const Observation& o : session.observations)
+    for (const Edge& e : o.edges)
+      if (e.base_from_flange) return true;
+  return false;
+}
+
+bool HasLatchedVelocities(const Session& session) {
+  for (const Observation& o : session.observations)
+    for (const Edge& e : o.edges)
+      if (e.base_from_flange && e.flange_velocity) return true;
+  return false;
+}
+
 bool AllLocated(const Session& session) {
   return std::all_of(session.observations.begin(), session.observations.end(),
                      [](const Observation& o) { return o.tcp_in_sensor.has_value(); });
@@ -251,6 +265,11 @@ StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOp
 
   state.problem.measurements = options.measurements;
   state.problem.estimate_radius = options.estimate_radius;
+  state.problem.estimate_latency = options.estimate_latency;
+  if (options.estimate_latency && !HasLatchedVelocities(session))
+    return Status::InvalidInput(
+        "the latency cannot be estimated: no edge has a flange_velocity (a latched flange pose "
+        "with the flange's velocity at the latch)");
   state.problem.loss_scale = options.loss_scale;
   state.problem.sigma_tcp = tcp_sigma.value_or(Eigen::Vector3d::Ones());
   state.problem.sigma_edge = session.sensor.sigma_edge.value_or(1.0);
@@ -271,11 +290,21 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
   JointEstimate& est = state->estimate;
   StatusOr<CalibrationParameters> initial = InitialEstimateFrom(
       session, state->points ? *state->points : session, options, &est.initialization);
+  if (!initial.ok() && HasLatchedEdges(session))
+    return Status(initial.status().code(),
+                  initial.status().message() +
+                      "; edges latched while the robot moved (a fixed-beam unit) locate no TCP to "
+                      "start from, and no initializer of this version starts from them alone: add "
+                      "located TCPs (tcp_S) or start the joint estimate from a given one");
   if (!initial.ok()) return initial.status();
   // Ceres refuses (aborts on) a parameter block that is not finite.
   if (!initial->AllFinite())
     return Status::NotConverged(
         "the initial estimate is not finite (the data overflow the arithmetic)");
+  // The initializers know nothing of the latency: it starts where the
+  // session puts it.
+  if (options.initialization != Initialization::kGiven)
+    initial->latency_ms = session.sensor.latency_ms.value_or(0.0);
   est.initial = *initial;
   state->parameters = *initial;
   return Status::Ok();
@@ -550,6 +579,10 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
     std::snprintf(lag, sizeof(lag), "%.5f mm +- %.5f mm along each scan (latency x scan speed)",
                   parameters.edge_lag, sigma_of(layout.EdgeLag()).value_or(NAN));
     result.notes.emplace_back("edge_lag", lag);
+  }
+  if (layout.latency) {
+    result.sensor_latency_ms = parameters.latency_ms;
+    result.sensor_latency_sigma_ms = sigma_of(layout.Latency());
   }
   if (!est.sigma_known) {
     result.notes.emplace_back("noise",

@@ -102,6 +102,12 @@ Status ComputeJointCovariance(const Session& session, const JointEstimatorOption
 CalibrationResult JointResult(const Session& session, const JointEstimatorOptions& options,
                               JointState* state);
 
+// Some edge has a latched flange pose (a fixed-beam unit's).
+bool HasLatchedEdges(const Session& session);
+
+// Some edge has a latched flange pose and the flange's velocity there.
+bool HasLatchedVelocities(const Session& session);
+
 // Every observation has a located TCP.
 bool AllLocated(const Session& session);
 

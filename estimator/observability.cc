@@ -186,6 +186,11 @@ std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationPro
     words.push_back(
         "the edges' lag (beam latency x scan speed) is undetermined: scan each way (two-way) so "
         "that it separates from the TCP");
+  if (problem.estimates_latency() && without_rotation.cols() > 0 &&
+      BlockRank(without_rotation.middleRows(layout.Latency(), 1), kInvolved) > 0)
+    words.push_back(
+        "the latency is undetermined: it shifts every edge along its path as a TCP shift does; "
+        "pass each beam both ways, or at two speeds");
   // Sensor position directions that no tool explains (e.g. no measurements).
   if (words.empty())
     words.push_back("sensor position along " + Direction(DominantDirection(n.middleRows(3, 3))) +
@@ -249,10 +254,16 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
   Eigen::MatrixXd g = std::move(*jacobian);
   int row = 0;
+  // A latched edge has no measured lever arm (its pose moves with each edge):
+  // its own rotation columns, moved to the centroid (p = p_c - R c adds
+  // 2 J_p [R c]_x), are already geometric, the model's edge lying on the
+  // measured path.
   // The Jacobian's rows are the active blocks' (a left-out outlier has none).
   for (const CalibrationProblem::Block& b : problem.blocks()) {
     if (!b.active) continue;
-    if (!b.prior)
+    if (b.latched)
+      g.block(row, 0, b.size, 3) += 2.0 * g.block(row, 3, b.size, 3) * Skew(r * obs.centroid);
+    else if (!b.prior)
       g.block(row, 0, b.size, 3) =
           -2.0 * g.block(row, 3, b.size, 3) * Skew(r * (obs.points[b.observation] - obs.centroid));
     row += b.size;

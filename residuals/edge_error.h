@@ -19,8 +19,9 @@ namespace beamcal {
 //
 //   c_R = Rz(-theta) (c_S - (x, y, z)),
 //
-// and for beam direction d = (cos b, sin b, 0) its offset from the line is
-// v = c_R - (c_R . d) d, so the edge equation is |v| - (r + w/2) = 0.
+// and for the beam line through a along the unit d (beams_deg b: a = 0,
+// d = (cos b, sin b, 0)) its offset from the line is v = P (c_R - a),
+// P = I - d d^T, so the edge equation is |v| - (r + w/2) = 0.
 //
 // The noise is on the edge's position along its scan axis s (sigma_edge), not
 // on the distance, so the residual is the edge's shift along the scan: how
@@ -47,7 +48,7 @@ namespace beamcal {
 //
 // Jacobians (Evaluate; operator() is the autodiff reference the tests
 // compare them with), by the chain rule through v = A (c_S - q), A =
-// (I - d d^T) Rz(-theta), with dc_S/d(q, p, t) as for TcpPointError and
+// P Rz(-theta), with dc_S/d(q, p, t) as for TcpPointError and
 // R := r + w/2, u = v / |v| (0 on the line):
 //
 // - no scan axis, r = (|v| - R) / sigma:  dr/dv = u / sigma, dr/dR = -1 / sigma;
@@ -65,12 +66,13 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
   static constexpr double kMinScanGain = 0.05;
 
   BeamEdgeError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
-                const SensorAxes& axes, double beam_deg, double half_width, ScanAxis scan,
+                const SensorAxes& axes, const BeamLine& beam, double half_width, ScanAxis scan,
                 double sigma_edge)
       : flange_rotation_(flange_rotation.toRotationMatrix()),
         flange_position_(flange_position),
         axes_position_(axes.Position()),
-        offset_from_line_(OffsetFromLine(axes, beam_deg)),
+        offset_from_line_(OffsetFromLine(axes, beam.direction)),
+        line_offset_(beam.point - beam.direction * beam.direction.dot(beam.point)),
         half_width_(half_width),
         scan_offset_rate_(offset_from_line_ * -ScanAxisInSensor(scan)),  // Declared after it.
         has_scan_(ScanAxisInSensor(scan).squaredNorm() > 0.0),
@@ -89,8 +91,9 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
     const Eigen::Matrix<T, 3, 1> tcp_in_base = flange_rotation_ * tcp_in_flange + flange_position_;
     const Eigen::Matrix<T, 3, 1> tcp_in_sensor =
         sensor_rotation.conjugate() * (tcp_in_base - sensor_position);
-    // v = (I - d d^T) Rz(-theta) (c_S - q): the TCP's offset from the line.
-    const Eigen::Matrix<T, 3, 1> v = offset_from_line_ * (tcp_in_sensor - axes_position_);
+    // v = P Rz(-theta) (c_S - q) - P a: the TCP's offset from the line.
+    const Eigen::Matrix<T, 3, 1> v =
+        offset_from_line_ * (tcp_in_sensor - axes_position_) - line_offset_;
     const T distance = v.norm();
 
     const T edge_radius = radius_ptr[0] + T(half_width_);
@@ -125,19 +128,18 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
   // The analytic cost function, and the autodiff one (the reference).
   static ceres::CostFunction* Create(const Eigen::Quaterniond& flange_rotation,
                                      const Eigen::Vector3d& flange_position, const SensorAxes& axes,
-                                     double beam_deg, double half_width, ScanAxis scan,
+                                     const BeamLine& beam, double half_width, ScanAxis scan,
                                      double sigma_edge);
   static ceres::CostFunction* CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
                                              const Eigen::Vector3d& flange_position,
-                                             const SensorAxes& axes, double beam_deg,
+                                             const SensorAxes& axes, const BeamLine& beam,
                                              double half_width, ScanAxis scan, double sigma_edge);
 
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 
  private:
   // (I - d d^T) Rz(-theta): from c_S - q to the TCP's offset from beam d.
-  static Eigen::Matrix3d OffsetFromLine(const SensorAxes& axes, double beam_deg) {
-    const Eigen::Vector3d d(std::cos(beam_deg * kDegToRad), std::sin(beam_deg * kDegToRad), 0.0);
+  static Eigen::Matrix3d OffsetFromLine(const SensorAxes& axes, const Eigen::Vector3d& d) {
     return (Eigen::Matrix3d::Identity() - d * d.transpose()) *
            RotZ(axes.theta_deg * kDegToRad).transpose();
   }
@@ -154,6 +156,7 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
   const Eigen::Vector3d flange_position_;
   const Eigen::Vector3d axes_position_;
   const Eigen::Matrix3d offset_from_line_;
+  const Eigen::Vector3d line_offset_;  // P a: the line's point across it.
   const double half_width_;
   // dv/ds: the offset's rate along the scan, (I - d d^T) Rz(-theta) (-e_s)
   // (moving R by +s e_s moves the TCP by -s e_s relative to it).
@@ -179,9 +182,10 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
 class BeamEdgeLagError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1, 1> {
  public:
   BeamEdgeLagError(const Eigen::Quaterniond& flange_rotation,
-                   const Eigen::Vector3d& flange_position, const SensorAxes& axes, double beam_deg,
-                   double half_width, ScanAxis scan, bool blocked, double sigma_edge)
-      : edge_(flange_rotation, flange_position, axes, beam_deg, half_width, scan, sigma_edge),
+                   const Eigen::Vector3d& flange_position, const SensorAxes& axes,
+                   const BeamLine& beam, double half_width, ScanAxis scan, bool blocked,
+                   double sigma_edge)
+      : edge_(flange_rotation, flange_position, axes, beam, half_width, scan, sigma_edge),
         lag_rate_(scan == ScanAxis::kX || scan == ScanAxis::kY || scan == ScanAxis::kZ
                       ? (blocked ? 1.0 : -1.0) / sigma_edge
                       : 0.0) {}
@@ -203,11 +207,11 @@ class BeamEdgeLagError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1, 1>
   // The analytic cost function, and the autodiff one (the reference).
   static ceres::CostFunction* Create(const Eigen::Quaterniond& flange_rotation,
                                      const Eigen::Vector3d& flange_position, const SensorAxes& axes,
-                                     double beam_deg, double half_width, ScanAxis scan,
+                                     const BeamLine& beam, double half_width, ScanAxis scan,
                                      bool blocked, double sigma_edge);
   static ceres::CostFunction* CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
                                              const Eigen::Vector3d& flange_position,
-                                             const SensorAxes& axes, double beam_deg,
+                                             const SensorAxes& axes, const BeamLine& beam,
                                              double half_width, ScanAxis scan, bool blocked,
                                              double sigma_edge);
 

@@ -70,20 +70,20 @@ bool TcpPointError::Evaluate(const double* const* parameters, double* residuals,
 
 ceres::CostFunction* BeamEdgeError::Create(const Eigen::Quaterniond& flange_rotation,
                                            const Eigen::Vector3d& flange_position,
-                                           const SensorAxes& axes, double beam_deg,
+                                           const SensorAxes& axes, const BeamLine& beam,
                                            double half_width, ScanAxis scan, double sigma_edge) {
-  return new BeamEdgeError(flange_rotation, flange_position, axes, beam_deg, half_width, scan,
+  return new BeamEdgeError(flange_rotation, flange_position, axes, beam, half_width, scan,
                            sigma_edge);
 }
 
 ceres::CostFunction* BeamEdgeError::CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
                                                    const Eigen::Vector3d& flange_position,
-                                                   const SensorAxes& axes, double beam_deg,
+                                                   const SensorAxes& axes, const BeamLine& beam,
                                                    double half_width, ScanAxis scan,
                                                    double sigma_edge) {
   return new ceres::AutoDiffCostFunction<AutoDiffReference<BeamEdgeError>, 1, 4, 3, 3, 1>(
-      new AutoDiffReference<BeamEdgeError>(new BeamEdgeError(
-          flange_rotation, flange_position, axes, beam_deg, half_width, scan, sigma_edge)));
+      new AutoDiffReference<BeamEdgeError>(new BeamEdgeError(flange_rotation, flange_position, axes,
+                                                             beam, half_width, scan, sigma_edge)));
 }
 
 bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
@@ -92,7 +92,8 @@ bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
   const Eigen::Map<const Eigen::Vector3d> sensor_position(parameters[1]);
   const Eigen::Map<const Eigen::Vector3d> tcp_in_flange(parameters[2]);
   const Eigen::Vector3d y = flange_rotation_ * tcp_in_flange + flange_position_ - sensor_position;
-  const Eigen::Vector3d v = offset_from_line_ * (rotation.matrix() * y - axes_position_);
+  const Eigen::Vector3d v =
+      offset_from_line_ * (rotation.matrix() * y - axes_position_) - line_offset_;
   const double distance = v.norm();
   const double edge_radius = parameters[3][0] + half_width_;
   // d|v|/dv, taken as 0 on the beam line, where |v| has no derivative (the
@@ -158,22 +159,21 @@ bool BeamEdgeLagError::Evaluate(const double* const* parameters, double* residua
 
 ceres::CostFunction* BeamEdgeLagError::Create(const Eigen::Quaterniond& flange_rotation,
                                               const Eigen::Vector3d& flange_position,
-                                              const SensorAxes& axes, double beam_deg,
+                                              const SensorAxes& axes, const BeamLine& beam,
                                               double half_width, ScanAxis scan, bool blocked,
                                               double sigma_edge) {
-  return new BeamEdgeLagError(flange_rotation, flange_position, axes, beam_deg, half_width, scan,
+  return new BeamEdgeLagError(flange_rotation, flange_position, axes, beam, half_width, scan,
                               blocked, sigma_edge);
 }
 
 ceres::CostFunction* BeamEdgeLagError::CreateAutoDiff(const Eigen::Quaterniond& flange_rotation,
                                                       const Eigen::Vector3d& flange_position,
-                                                      const SensorAxes& axes, double beam_deg,
+                                                      const SensorAxes& axes, const BeamLine& beam,
                                                       double half_width, ScanAxis scan,
                                                       bool blocked, double sigma_edge) {
   return new ceres::AutoDiffCostFunction<AutoDiffReference<BeamEdgeLagError>, 1, 4, 3, 3, 1, 1>(
-      new AutoDiffReference<BeamEdgeLagError>(new BeamEdgeLagError(flange_rotation, flange_position,
-                                                                   axes, beam_deg, half_width, scan,
-                                                                   blocked, sigma_edge)));
+      new AutoDiffReference<BeamEdgeLagError>(new BeamEdgeLagError(
+          flange_rotation, flange_position, axes, beam, half_width, scan, blocked, sigma_edge)));
 }
 
 ceres::CostFunction* SensorHeightPriorError::Create(double value, double sigma) {

@@ -34,10 +34,6 @@ LineSegmentApproach LineToSegment(const Eigen::Vector3d& point,
 
 // Centre line of the beam at `beam_deg` in {R} when the sensor is at axes q,
 // in {S}.
-struct BeamLine {
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();
-  Eigen::Vector3d direction = Eigen::Vector3d::UnitX();
-};
 BeamLine BeamLineAt(double beam_deg, const SensorAxes& q);
 
 // Distance from the beam's centre line to the capsule's axis segment.

@@ -16,14 +16,14 @@ namespace {
 TEST(BeamEdgeLagErrorTest, AddsTheLagWithTheSignOfTheTransition) {
   const SensorAxes axes{1.0, -2.0, 3.0, 0.0};
   const double sigma = 0.01, lag = 0.004;
-  const BeamEdgeError plain(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes, 45.0,
-                            0.0, ScanAxis::kX, sigma);
+  const BeamEdgeError plain(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes,
+                            BeamLineAtDeg(45.0), 0.0, ScanAxis::kX, sigma);
   double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, t[3] = {1.5, -2.2, 3.9};
   double radius = 0.5, r0 = 0.0;
   ASSERT_TRUE(plain(q, p, t, &radius, &r0));
   for (bool blocked : {true, false}) {
-    const BeamEdgeLagError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes, 45.0,
-                             0.0, ScanAxis::kX, blocked, sigma);
+    const BeamEdgeLagError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes,
+                             BeamLineAtDeg(45.0), 0.0, ScanAxis::kX, blocked, sigma);
     double r = 0.0;
     ASSERT_TRUE(e(q, p, t, &radius, &lag, &r));
     // A late blocking edge lies inside the ball (residual -lag / sigma):
@@ -31,8 +31,8 @@ TEST(BeamEdgeLagErrorTest, AddsTheLagWithTheSignOfTheTransition) {
     EXPECT_NEAR(r - r0, (blocked ? 1.0 : -1.0) * lag / sigma, 1e-12) << blocked;
   }
   // A theta sweep's edge carries no lag term.
-  const BeamEdgeLagError sweep(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes, 45.0,
-                               0.0, ScanAxis::kTheta, true, sigma);
+  const BeamEdgeLagError sweep(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), axes,
+                               BeamLineAtDeg(45.0), 0.0, ScanAxis::kTheta, true, sigma);
   double with = 0.0, without = 0.0, zero = 0.0;
   ASSERT_TRUE(sweep(q, p, t, &radius, &lag, &with));
   ASSERT_TRUE(sweep(q, p, t, &radius, &zero, &without));

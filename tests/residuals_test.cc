@@ -62,7 +62,8 @@ TEST(BeamEdgeErrorTest, ZeroOnTheBallByHand) {
   x.r[0] = 1.0;
   for (double y : {0.6, -0.6}) {
     const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                          SensorAxes{0.0, y, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+                          SensorAxes{0.0, y, 0.0, 0.0}, BeamLineAtDeg(0.0), 0.0, ScanAxis::kY,
+                          0.01);
     double r;
     ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
     EXPECT_NEAR(r, 0.0, 1e-12) << y;
@@ -77,7 +78,8 @@ TEST(BeamEdgeErrorTest, BeamWidthAndThetaByHand) {
   x.t[2] = 0.8;
   x.r[0] = 0.9;
   const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                        SensorAxes{0.0, 0.0, 0.0, 90.0}, 0.0, 0.1, ScanAxis::kUnknown, 0.01);
+                        SensorAxes{0.0, 0.0, 0.0, 90.0}, BeamLineAtDeg(0.0), 0.1,
+                        ScanAxis::kUnknown, 0.01);
   double r;
   ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
   EXPECT_NEAR(r, 0.0, 1e-12);
@@ -91,15 +93,16 @@ TEST(BeamEdgeErrorTest, ResidualIsTheEdgeShiftAlongTheScan) {
   x.t[2] = 0.8;
   for (double delta : {1e-4, -2e-4, 0.05, -0.1}) {
     const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                          SensorAxes{0.0, 0.6 + delta, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+                          SensorAxes{0.0, 0.6 + delta, 0.0, 0.0}, BeamLineAtDeg(0.0), 0.0,
+                          ScanAxis::kY, 0.01);
     double r;
     ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
     EXPECT_NEAR(r, delta / 0.01, 1e-10) << delta;
   }
   // In distance units (no scan axis) the same shift counts g = 0.6 times.
   const BeamEdgeError unknown(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                              SensorAxes{0.0, 0.6 + 1e-4, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kUnknown,
-                              0.01);
+                              SensorAxes{0.0, 0.6 + 1e-4, 0.0, 0.0}, BeamLineAtDeg(0.0), 0.0,
+                              ScanAxis::kUnknown, 0.01);
   double r;
   ASSERT_TRUE(unknown(x.q, x.p, x.t, x.r, &r));
   EXPECT_NEAR(r, 0.6 * 1e-4 / 0.01, 1e-4);
@@ -110,7 +113,8 @@ TEST(BeamEdgeErrorTest, TcpOnTheBeamLineGivesAFiniteResidual) {
   // residual is -R / (sigma kMinScanGain), R = 1.
   Params x;
   const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                        SensorAxes{0.0, 0.0, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+                        SensorAxes{0.0, 0.0, 0.0, 0.0}, BeamLineAtDeg(0.0), 0.0, ScanAxis::kY,
+                        0.01);
   double r;
   ASSERT_TRUE(e(x.q, x.p, x.t, x.r, &r));
   EXPECT_DOUBLE_EQ(r, -1.0 / (0.01 * BeamEdgeError::kMinScanGain));
@@ -230,21 +234,21 @@ TEST_F(GradientCheckTest, AllFunctorsAtRandomPoses) {
           place.rho * normal + 5.0 * u(rng) * along + Eigen::Vector3d(0, 0, place.h);
       const SensorAxes axes = AxesPlacing(tcp_in_sensor, tcp_in_beam, theta_deg);
       for (ScanAxis scan : place.scans) {
-        std::unique_ptr<ceres::CostFunction> edge(
-            BeamEdgeError::Create(flange, flange_position, axes, beam_deg, 0.0, scan, 0.01));
+        std::unique_ptr<ceres::CostFunction> edge(BeamEdgeError::Create(
+            flange, flange_position, axes, BeamLineAtDeg(beam_deg), 0.0, scan, 0.01));
         Check(edge.get(), {&quaternion_, nullptr, nullptr, nullptr}, {x.q, x.p, x.t, x.r});
         std::unique_ptr<ceres::CostFunction> edge_autodiff(BeamEdgeError::CreateAutoDiff(
-            flange, flange_position, axes, beam_deg, 0.0, scan, 0.01));
+            flange, flange_position, axes, BeamLineAtDeg(beam_deg), 0.0, scan, 0.01));
         ExpectSameAsAutoDiff(*edge, *edge_autodiff, {x.q, x.p, x.t, x.r});
         // With the edge lag (a lag of a few sigma_edge), either transition.
         double lag[1] = {0.03};
         for (bool blocked : {true, false}) {
           std::unique_ptr<ceres::CostFunction> lagged(BeamEdgeLagError::Create(
-              flange, flange_position, axes, beam_deg, 0.0, scan, blocked, 0.01));
+              flange, flange_position, axes, BeamLineAtDeg(beam_deg), 0.0, scan, blocked, 0.01));
           Check(lagged.get(), {&quaternion_, nullptr, nullptr, nullptr, nullptr},
                 {x.q, x.p, x.t, x.r, lag});
           std::unique_ptr<ceres::CostFunction> lagged_autodiff(BeamEdgeLagError::CreateAutoDiff(
-              flange, flange_position, axes, beam_deg, 0.0, scan, blocked, 0.01));
+              flange, flange_position, axes, BeamLineAtDeg(beam_deg), 0.0, scan, blocked, 0.01));
           ExpectSameAsAutoDiff(*lagged, *lagged_autodiff, {x.q, x.p, x.t, x.r, lag});
         }
       }
@@ -261,7 +265,8 @@ TEST(BeamEdgeErrorTest, AnalyticJacobianIsFiniteOnTheBeamLine) {
   // reference gives NaN); the analytic Jacobian stays finite.
   Params x;
   const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
-                        SensorAxes{0.0, 0.0, 0.0, 0.0}, 0.0, 0.0, ScanAxis::kY, 0.01);
+                        SensorAxes{0.0, 0.0, 0.0, 0.0}, BeamLineAtDeg(0.0), 0.0, ScanAxis::kY,
+                        0.01);
   double q[4], p[3], t[3], r[1];
   double* jacobians[4] = {q, p, t, r};
   const double* parameters[4] = {x.q, x.p, x.t, x.r};

@@ -1,0 +1,378 @@
+// Fixed-beam sensors (FORMAT.md, "Fixed-beam sensors"): general beam lines,
+// a sensor without axes, edges at latched flange poses with velocities, the
+// latency known or estimated.
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "core/session_io.h"
+#include "estimator/estimate.h"
+#include "residuals/latched_edge_error.h"
+
+namespace beamcal {
+namespace {
+
+constexpr double kExactMm = 1e-6;
+constexpr double kSigma = 0.01;
+
+// The latched edge's residual (one block, latency `latency_ms`) at the
+// identity sensor pose.
+double Residual(const Pose& flange, const Eigen::Vector3d& velocity, const BeamLine& beam,
+                const Eigen::Vector3d& tcp_in_flange, double radius, double latency_ms) {
+  std::unique_ptr<ceres::CostFunction> cost(
+      LatchedEdgeError::Create(flange, velocity, SensorAxes{}, beam, 0.0, kSigma));
+  const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0};
+  const double* parameters[] = {q, p, tcp_in_flange.data(), &radius, &latency_ms};
+  double r = 0.0;
+  EXPECT_TRUE(cost->Evaluate(parameters, &r, nullptr));
+  return r;
+}
+
+// A tool hanging straight down from a flange at `flange_position`
+// (flange z along -z of {B}): TCP 100 mm below it.
+Pose DownFlange(const Eigen::Vector3d& flange_position) {
+  return Pose(Eigen::Quaterniond(0.0, 1.0, 0.0, 0.0), flange_position);
+}
+
+TEST(LatchedEdgeErrorTest, ShankAndBallByHand) {
+  const Eigen::Vector3d t(0.0, 0.0, 100.0);  // Flange z is down: TCP 100 mm below.
+  const BeamLine beam_x;                     // The x axis.
+  // The beam 40 mm above the TCP crosses the shank, 0.7 mm beside it in y:
+  // the distance is 0.7, with radius 0.5 0.2 mm too far.
+  const Pose shank = DownFlange({5.0, 0.7, 60.0});
+  EXPECT_NEAR(Residual(shank, Eigen::Vector3d::Zero(), beam_x, t, 0.5, 0.0), 0.2 / kSigma, 1e-9);
+  // Along y the distance grows as the path: gain 1; at 45 deg to the beam's
+  // normal, gain 1 / sqrt(2) (the residual is the shift along the path).
+  EXPECT_NEAR(Residual(shank, {0.0, 100.0, 0.0}, beam_x, t, 0.5, 0.0), 0.2 / kSigma, 1e-9);
+  EXPECT_NEAR(Residual(shank, {0.0, 100.0, 100.0}, beam_x, t, 0.5, 0.0),
+              0.2 * std::sqrt(2.0) / kSigma, 1e-9);
+  // The beam 3 mm below the TCP sees the ball only: distance 3.
+  const Pose ball = DownFlange({5.0, 0.0, 103.0});
+  EXPECT_NEAR(Residual(ball, Eigen::Vector3d::Zero(), beam_x, t, 0.5, 0.0), 2.5 / kSigma, 1e-9);
+  // Diagonally below and beside: the ball's centre at (0, 3, 4) from the line.
+  const Pose corner = DownFlange({5.0, 3.0, 104.0});
+  EXPECT_NEAR(Residual(corner, Eigen::Vector3d::Zero(), beam_x, t, 0.5, 0.0), 4.5 / kSigma, 1e-9);
+  // A beam line off the origin: through (0, 0.2, 40) it touches the shank.
+  BeamLine offset;
+  offset.point = Eigen::Vector3d(0.0, 0.2, 40.0);
+  EXPECT_NEAR(Residual(shank, Eigen::Vector3d::Zero(), offset, t, 0.5, 0.0), 0.0, 1e-9);
+}
+
+TEST(LatchedEdgeErrorTest, LatencyMovesTheLatchedPoseBackAlongThePath) {
+  const Eigen::Vector3d t(0.0, 0.0, 100.0);
+  const BeamLine beam_x;
+  // Latched 0.5 + 0.3 mm from the line at 150 mm/s in +y: 2 ms of latency put
+  // the true position 0.3 mm back, on the ball's radius.
+  const Pose latched = DownFlange({0.0, 0.8, 60.0});
+  const Eigen::Vector3d velocity(0.0, 150.0, 0.0);
+  EXPECT_NEAR(Residual(latched, velocity, beam_x, t, 0.5, 0.0), 0.3 / kSigma, 1e-9);
+  EXPECT_NEAR(Residual(latched, velocity, beam_x, t, 0.5, 2.0), 0.0, 1e-9);
+}
+
+// A fixed fork of two beams, the second 6 mm above the first and at 80 deg
+// to it, and a tool moved through them at latched poses: noise-free edges,
+// found by bisection on the residual itself (distance minus radius).
+struct Fork {
+  Pose base_from_sensor =
+      Pose(Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.1, -0.2, 1.0).normalized())),
+           Eigen::Vector3d(850.0, -120.0, 310.0));
+  Eigen::Vector3d tcp_in_flange{2.5, -1.5, 160.0};
+  double radius = 1.5;
+  double latency_ms = 3.0;
+  std::vector<BeamLine> beams;
+
+  Fork() {
+    BeamLine a, b;
+    a.direction = Eigen::Vector3d(std::cos(0.3), std::sin(0.3), 0.0);
+    b.point = Eigen::Vector3d(1.0, -2.0, 6.0);
+    b.direction = Eigen::Vector3d(std::cos(1.7), std::sin(1.7), 0.02).normalized();
+    beams = {a, b};
+  }
+
+  // distance - radius of beam k at the flange pose `flange` (no latency).
+  double Miss(int k, const Pose& flange) const {
+    Pose in_sensor = base_from_sensor.Inverse() * flange;
+    std::unique_ptr<ceres::CostFunction> cost(LatchedEdgeError::Create(
+        in_sensor, Eigen::Vector3d::Zero(), SensorAxes{}, beams[k], 0.0, 1.0));
+    const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, latency = 0.0;
+    const double* parameters[] = {q, p, tcp_in_flange.data(), &radius, &latency};
+    double r = 0.0;
+    cost->Evaluate(parameters, &r, nullptr);
+    return r;
+  }
+
+  // One straight pass of the flange at `speed` (mm/s) from the pose putting
+  // the TCP at `from_S` to the one putting it at `to_S` (in {S}): each beam
+  // transition with the latched pose (late by the latency) and velocity.
+  Observation Pass(const std::string& id, const Eigen::Quaterniond& rotation,
+                   const Eigen::Vector3d& from_S, const Eigen::Vector3d& to_S, double speed) const {
+    const Pose start = FlangeForTcp(base_from_sensor, rotation, tcp_in_flange, from_S);
+    const Eigen::Vector3d along = base_from_sensor.rotation * (to_S - from_S);
+    const double length = along.norm();
+    const Eigen::Vector3d velocity = speed * along / length;
+    auto at = [&](double s) { return Pose(rotation, start.translation + s * along / length); };
+    Observation o;
+    o.id = id;
+    o.tool = "pin";
+    o.has_flange = false;
+    constexpr int kSteps = 400;
+    for (int k = 0; k < static_cast<int>(beams.size()); ++k) {
+      for (int i = 0; i < kSteps; ++i) {
+        double a = length * i / kSteps, b = length * (i + 1) / kSteps;
+        const bool blocked_a = Miss(k, at(a)) < 0.0, blocked_b = Miss(k, at(b)) < 0.0;
+        if (blocked_a == blocked_b) continue;
+        for (int n = 0; n < 100; ++n) {
+          const double m = 0.5 * (a + b);
+          ((Miss(k, at(m)) < 0.0) == blocked_a ? a : b) = m;
+        }
+        Edge e;
+        e.beam = k;
+        e.blocked = blocked_b;
+        e.base_from_flange =
+            Pose(rotation, at(0.5 * (a + b)).translation + velocity * (latency_ms * 1e-3));
+        e.flange_velocity = velocity;
+        o.edges.push_back(e);
+      }
+    }
+    o.base_from_flange = *o.edges.front().base_from_flange;
+    return o;
+  }
+
+  // The search pattern: across both beams at two heights above the tip, in
+  // both directions and at two speeds, in four tool orientations; and along
+  // the tool axis up through the crossing until the beams clear.
+  // With one_way, every pass across the beams in +x at 100 mm/s and no tip
+  // search: a latency then shifts every edge alike, as the sensor position.
+  Session MakeSession(bool one_way = false) const {
+    Session s;
+    s.sensor.beams_deg.clear();
+    s.sensor.beams = beams;
+    s.sensor.has_travel = false;
+    s.sensor.sigma_edge = kSigma;
+    s.tools.push_back(Tool{"pin", radius, std::nullopt});
+    const Eigen::Quaterniond down = base_from_sensor.rotation * Eigen::Quaterniond(0, 1, 0, 0);
+    int id = 0;
+    for (const Eigen::Vector3d& tilt :
+         {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.35, 0, 0), Eigen::Vector3d(0, -0.35, 0.8),
+          Eigen::Vector3d(-0.25, 0.25, 2.0)}) {
+      const Eigen::Quaterniond rotation =
+          Eigen::Quaterniond(Eigen::AngleAxisd(tilt.norm(), tilt.norm() > 0
+                                                                ? Eigen::Vector3d(tilt.normalized())
+                                                                : Eigen::Vector3d::UnitZ())) *
+          down;
+      for (double depth : {8.0, 20.0}) {
+        for (double y : {-3.0, 4.0}) {
+          const double speed = one_way ? 100.0 : y < 0 ? 50.0 : 200.0;
+          const Eigen::Vector3d a(-25.0, y, -depth), b(25.0, y, -depth);
+          s.observations.push_back(Pass("x" + std::to_string(id++), rotation, a, b, speed));
+          if (!one_way)
+            s.observations.push_back(Pass("x" + std::to_string(id++), rotation, b, a, speed));
+        }
+      }
+      if (one_way) continue;
+      // Up along the tool axis from 15 mm below the plane at the crossing.
+      const Eigen::Vector3d axis_S =
+          base_from_sensor.rotation.conjugate() * (rotation * -Eigen::Vector3d::UnitZ());
+      const Eigen::Vector3d tip(0.5, -0.5, 0.0);
+      s.observations.push_back(Pass("z" + std::to_string(id++), rotation, tip - 15.0 * axis_S,
+                                    tip + 15.0 * axis_S, 100.0));
+    }
+    Truth truth;
+    truth.base_from_sensor = base_from_sensor;
+    truth.tcp_in_flange = {{"pin", tcp_in_flange}};
+    s.truth = truth;
+    return s;
+  }
+};
+
+EstimateOptions FromNearTruth(const Fork& fork, const Session& session) {
+  EstimateOptions options;
+  options.method = Method::kJoint;
+  options.joint.initialization = Initialization::kGiven;
+  CalibrationParameters start = CalibrationParameters::FromSession(session);
+  start.base_from_sensor =
+      Pose(fork.base_from_sensor.rotation *
+               Eigen::Quaterniond(Eigen::AngleAxisd(0.01, Eigen::Vector3d(1, 2, 3).normalized())),
+           fork.base_from_sensor.translation + Eigen::Vector3d(0.4, -0.3, 0.5));
+  start.tcp_in_flange[0] = fork.tcp_in_flange + Eigen::Vector3d(-0.5, 0.3, 0.4);
+  start.latency_ms = 0.0;
+  options.joint.initial = start;
+  return options;
+}
+
+void ExpectExact(const CalibrationResult& r) {
+  ASSERT_TRUE(r.truth_error.has_value());
+  EXPECT_LT(r.truth_error->tool_offset_mm[0].second.norm(), kExactMm);
+  EXPECT_LT(r.truth_error->sensor_p_mm, kExactMm);
+  EXPECT_LT(r.truth_error->sensor_rot_deg, 1e-6);
+  EXPECT_EQ(r.unobservable.size(), 0u);
+}
+
+TEST(FixedBeamTest, KnownLatencyIsCorrectedExactly) {
+  const Fork fork;
+  Session s = fork.MakeSession();
+  s.sensor.latency_ms = fork.latency_ms;
+  const StatusOr<CalibrationResult> r = Estimate(s, FromNearTruth(fork, s));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExact(*r);
+  EXPECT_FALSE(r->sensor_latency_ms.has_value());
+}
+
+TEST(FixedBeamTest, EstimatedLatencyIsRecoveredExactly) {
+  const Fork fork;
+  const Session s = fork.MakeSession();
+  EstimateOptions options = FromNearTruth(fork, s);
+  options.joint.estimate_latency = true;
+  const StatusOr<CalibrationResult> r = Estimate(s, options);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExact(*r);
+  ASSERT_TRUE(r->sensor_latency_ms.has_value());
+  EXPECT_NEAR(*r->sensor_latency_ms, fork.latency_ms, 1e-6);
+  ASSERT_TRUE(r->sensor_latency_sigma_ms.has_value());
+  EXPECT_GT(*r->sensor_latency_sigma_ms, 0.0);
+  ASSERT_EQ(r->covariance_labels.back(), "latency_ms");
+}
+
+// Without the latency the latched poses are 0.15-0.6 mm late along each path:
+// the fit no longer matches the declared 0.01 mm (refused, exit 4), which is
+// what makes an unmodelled latency visible.
+TEST(FixedBeamTest, AnIgnoredLatencyDoesNotFit) {
+  const Fork fork;
+  const Session s = fork.MakeSession();
+  const StatusOr<CalibrationResult> r = Estimate(s, FromNearTruth(fork, s));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+}
+
+TEST(FixedBeamTest, ALatencyOfOneWayPassesAtOneSpeedIsUndetermined) {
+  const Fork fork;
+  const Session s = fork.MakeSession(/*one_way=*/true);
+  EstimateOptions options = FromNearTruth(fork, s);
+  options.joint.estimate_latency = true;
+  const StatusOr<CalibrationResult> r = Estimate(s, options);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kUnobservable);
+  EXPECT_NE(r.status().message().find("the latency is undetermined"), std::string::npos)
+      << r.status().message();
+}
+
+TEST(FixedBeamTest, EstimatingTheLatencyNeedsVelocities) {
+  const Fork fork;
+  Session s = fork.MakeSession();
+  for (Observation& o : s.observations)
+    for (Edge& e : o.edges) e.flange_velocity.reset();
+  EstimateOptions options = FromNearTruth(fork, s);
+  options.joint.estimate_latency = true;
+  const StatusOr<CalibrationResult> r = Estimate(s, options);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
+  EXPECT_NE(r.status().message().find("flange_velocity"), std::string::npos);
+}
+
+TEST(FixedBeamTest, SessionRoundTripsThroughItsFile) {
+  const Fork fork;
+  Session s = fork.MakeSession();
+  s.sensor.latency_ms = 2.5;
+  const StatusOr<std::string> text = SessionToJson(s);
+  ASSERT_TRUE(text.ok());
+  const StatusOr<Session> back = ParseSession(*text, "fork.json");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_FALSE(back->sensor.has_travel);
+  EXPECT_EQ(back->sensor.latency_ms, 2.5);
+  ASSERT_EQ(back->sensor.beams.size(), 2u);
+  EXPECT_LT((back->sensor.beams[1].direction - fork.beams[1].direction).norm(), 1e-12);
+  EXPECT_LT((back->sensor.beams[1].point - fork.beams[1].point).norm(), 1e-12);
+  ASSERT_EQ(back->observations.size(), s.observations.size());
+  for (size_t i = 0; i < s.observations.size(); ++i) {
+    const Observation& a = s.observations[i];
+    const Observation& b = back->observations[i];
+    EXPECT_FALSE(b.has_flange);
+    ASSERT_EQ(a.edges.size(), b.edges.size());
+    for (size_t e = 0; e < a.edges.size(); ++e) {
+      ASSERT_TRUE(b.edges[e].base_from_flange && b.edges[e].flange_velocity);
+      EXPECT_LT(
+          (b.edges[e].base_from_flange->translation - a.edges[e].base_from_flange->translation)
+              .norm(),
+          1e-9);
+      EXPECT_LT((*b.edges[e].flange_velocity - *a.edges[e].flange_velocity).norm(), 1e-9);
+      EXPECT_EQ(b.edges[e].axes.Position(), Eigen::Vector3d::Zero());
+    }
+    EXPECT_EQ(b.base_from_flange.translation, b.edges.front().base_from_flange->translation);
+  }
+  // The written text holds neither travel nor axes.
+  EXPECT_EQ(text->find("travel"), std::string::npos);
+  EXPECT_EQ(text->find("axes"), std::string::npos);
+}
+
+// A fixed-beam session with one mistake each: the reader names the file, the
+// observation and the field.
+std::string SessionWith(const std::string& sensor, const std::string& observation) {
+  return R"({"format": "beamcal-session", "version": 1, "sensor": )" + sensor +
+         R"(, "tools": {"pin": {"radius": 1.5}}, "observations": [)" + observation + "]}";
+}
+
+constexpr char kSensor[] =
+    R"({"beams": [{"point": [0, 0, 0], "dir": [1, 0, 0]}, {"point": [0, 0, 5], "dir": [0, 1, 0]}],
+        "sigma_edge": 0.01})";
+constexpr char kPose[] = R"({"p": [800, 0, 400], "q_wxyz": [0, 1, 0, 0]})";
+
+std::string Edge(const std::string& extra) {
+  return R"({"beam": 0, "blocked": true, "flange": )" + std::string(kPose) + extra + "}";
+}
+
+TEST(FixedBeamReaderTest, ReadsAValidSession) {
+  const StatusOr<Session> s =
+      ParseSession(SessionWith(kSensor, R"({"id": "p0", "edges": [)" +
+                                            Edge(R"(, "flange_velocity": [0, 100, 0])") + "]}"),
+                   "ok.json");
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_FALSE(s->sensor.has_travel);
+  EXPECT_EQ(s->sensor.NumBeams(), 2);
+  EXPECT_FALSE(s->observations[0].has_flange);
+  EXPECT_EQ(*s->observations[0].edges[0].flange_velocity, Eigen::Vector3d(0, 100, 0));
+}
+
+TEST(FixedBeamReaderTest, RefusesMistakesNamingTheField) {
+  const struct {
+    std::string text;
+    std::string field;
+  } cases[] = {
+      {SessionWith(R"({"beams": [{"point": [0, 0, 0], "dir": [0, 0, 0]}]})",
+                   R"({"id": "p0", "edges": [)" + Edge("") + "]}"),
+       "sensor.beams[0].dir"},
+      {SessionWith(R"({"beams": [{"point": [0, 0, 0], "dir": [1, 0, 0]}], "beams_deg": [0]})",
+                   R"({"id": "p0", "edges": [)" + Edge("") + "]}"),
+       "sensor.beams"},
+      {SessionWith(R"({"beams": [{"point": [0, 0, 0], "dir": [1, 0, 0]}], "latency_ms": 3000})",
+                   R"({"id": "p0", "edges": [)" + Edge("") + "]}"),
+       "sensor.latency_ms"},
+      {SessionWith(
+           kSensor,
+           R"({"id": "p0", "edges": [{"beam": 0, "blocked": true, "flange_velocity": [0, 1, 0]}]})"),
+       "edges[0].flange_velocity"},
+      {SessionWith(kSensor, R"({"id": "p0", "edges": [)" + Edge("") +
+                                R"(, {"beam": 1, "blocked": false}]})"),
+       "flange"},
+      {SessionWith(kSensor, R"({"id": "p0", "tcp_S": [0, 0, 0], "edges": [)" + Edge("") + "]}"),
+       "flange"},
+      {SessionWith(kSensor, R"({"id": "p0", "edges": [)" +
+                                Edge(R"(, "flange_velocity": [0, 1e6, 0])") + "]}"),
+       "edges[0].flange_velocity"},
+      {SessionWith(kSensor, R"({"id": "p0", "edges": [{"beam": 2, "blocked": true, "flange": )" +
+                                std::string(kPose) + "}]}"),
+       "edges[0].beam"},
+  };
+  for (const auto& c : cases) {
+    const StatusOr<Session> s = ParseSession(c.text, "bad.json");
+    ASSERT_FALSE(s.ok()) << c.field;
+    EXPECT_EQ(s.status().code(), StatusCode::kInvalidInput);
+    EXPECT_NE(s.status().message().find("bad.json"), std::string::npos) << s.status().message();
+    EXPECT_NE(s.status().message().find(c.field), std::string::npos) << s.status().message();
+    if (c.field.rfind("sensor.", 0) != 0) {
+      EXPECT_NE(s.status().message().find("p0"), std::string::npos) << s.status().message();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace beamcal
