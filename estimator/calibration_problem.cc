@@ -267,29 +267,22 @@ void CalibrationProblem::Build() {
       problem_->SetParameterBlockConstant(&radii_[k]);
     }
   }
-  estimates_edge_lag_ = false;
-  if (problem_->HasParameterBlock(&edge_lag_)) {
-    if (estimate_edge_lag_) {
-      estimated_blocks_.push_back(&edge_lag_);
-      tangent_sizes_.push_back(1);
-      labels_.push_back("edge_lag");
-      estimates_edge_lag_ = true;
-    } else {
-      problem_->SetParameterBlockConstant(&edge_lag_);
+  // A scalar block: estimated where asked (and in the problem), else constant.
+  auto scalar = [this](double* block, bool estimate, const char* label) {
+    if (!problem_->HasParameterBlock(block)) return false;
+    if (!estimate) {
+      problem_->SetParameterBlockConstant(block);
+      return false;
     }
-  }
+    estimated_blocks_.push_back(block);
+    tangent_sizes_.push_back(1);
+    labels_.push_back(label);
+    return true;
+  };
+  estimates_edge_lag_ = scalar(&edge_lag_, estimate_edge_lag_, "edge_lag");
   // Only velocities give the latency a derivative: without, it stays put.
-  estimates_latency_ = false;
-  if (problem_->HasParameterBlock(&latency_ms_)) {
-    if (estimate_latency_ && latency_mm_per_ms_ > 0.0) {
-      estimated_blocks_.push_back(&latency_ms_);
-      tangent_sizes_.push_back(1);
-      labels_.push_back("latency_ms");
-      estimates_latency_ = true;
-    } else {
-      problem_->SetParameterBlockConstant(&latency_ms_);
-    }
-  }
+  estimates_latency_ =
+      scalar(&latency_ms_, estimate_latency_ && latency_mm_per_ms_ > 0.0, "latency_ms");
 }
 
 void CalibrationProblem::SetLoss(LossType type, double scale) {
