@@ -7,6 +7,7 @@
 
 #include "core/session_io.h"
 #include "estimator/estimate.h"
+#include "residuals/edge_error.h"
 #include "residuals/latched_edge_error.h"
 
 namespace beamcal {
@@ -67,6 +68,25 @@ TEST(LatchedEdgeErrorTest, LatencyMovesTheLatchedPoseBackAlongThePath) {
   const Eigen::Vector3d velocity(0.0, 150.0, 0.0);
   EXPECT_NEAR(Residual(latched, velocity, beam_x, t, 0.5, 0.0), 0.3 / kSigma, 1e-9);
   EXPECT_NEAR(Residual(latched, velocity, beam_x, t, 0.5, 2.0), 0.0, 1e-9);
+}
+
+// sensor.beams serve the actuated sensor's edges too: a line off R's origin,
+// out of its xy-plane, in BeamEdgeError (the ball alone, at axes q).
+TEST(BeamEdgeErrorTest, GeneralBeamLineByHand) {
+  BeamLine beam;
+  beam.point = Eigen::Vector3d(0.0, 0.3, 2.0);
+  beam.direction = Eigen::Vector3d(1.0, 0.0, 1.0).normalized();
+  // TCP in {S} = t (identity poses); in {R} at axes (1, 0, 0, 0) it is t - (1, 0, 0).
+  // Its offset from the line: (2, 0.3 + 0.8, 2) - beam.point = (2, 0.8, 0),
+  // of which 0.8 in y is across the line and (2, 0, 0) has sqrt(2) along it
+  // and sqrt(2) across: distance sqrt(0.64 + 2).
+  const Eigen::Vector3d t(3.0, 1.1, 2.0);
+  const BeamEdgeError e(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                        SensorAxes{1.0, 0.0, 0.0, 0.0}, beam, 0.0, ScanAxis::kUnknown, kSigma);
+  const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, radius = 0.5;
+  double r = 0.0;
+  ASSERT_TRUE(e(q, p, t.data(), &radius, &r));
+  EXPECT_NEAR(r, (std::sqrt(0.64 + 2.0) - 0.5) / kSigma, 1e-9);
 }
 
 // A fixed fork of two beams, the second 6 mm above the first and at 80 deg
