@@ -57,9 +57,9 @@ BENCHMARK(BM_PointResidual)->Arg(0)->Arg(1)->ArgName("jacobians");
 void BM_EdgeResidual(benchmark::State& state) {
   const Scenario s = PaperScenario();
   Blocks b;
-  std::unique_ptr<ceres::CostFunction> cost(
-      BeamEdgeError::Create(s.start_base_from_flange.rotation, s.start_base_from_flange.translation,
-                            SensorAxes{0.3, -0.2, 39.8, 0.0}, 45.0, 0.0, ScanAxis::kX, 0.01));
+  std::unique_ptr<ceres::CostFunction> cost(BeamEdgeError::Create(
+      s.start_base_from_flange.rotation, s.start_base_from_flange.translation,
+      SensorAxes{0.3, -0.2, 39.8, 0.0}, BeamLineAtDeg(45.0), 0.0, ScanAxis::kX, 0.01));
   double* parameters[] = {b.q, b.p, b.t, b.r};
   EvaluateCost(state, *cost, parameters);
 }
