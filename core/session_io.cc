@@ -502,7 +502,8 @@ StatusOr<Session> ReadSessionFile(const std::string& path, const ReadOptions& op
 StatusOr<std::string> SessionToJson(const Session& session) {
   const SensorSpec& s = session.sensor;
   Json sensor = Json::object();
-  if (!s.beams_deg.empty()) sensor["beams_deg"] = s.beams_deg;
+  // beams replaces beams_deg (the reader refuses both at once).
+  if (s.beams.empty() && !s.beams_deg.empty()) sensor["beams_deg"] = s.beams_deg;
   sensor["beam_width"] = s.beam_width;
   sensor["sensing_diameter"] = s.sensing_diameter;
   if (!s.beams.empty()) {

@@ -115,8 +115,9 @@ std::string RobotNoiseAdvice(const Session& session, const CalibrationParameters
   double sum_sq = 0.0;
   int count = 0;
   for (const Observation& o : session.observations) {
-    if (!o.tcp_in_sensor) continue;
-    const int k = static_cast<int>(session.FindTool(o.tool) - session.tools.data());
+    const Tool* tool = session.FindTool(o.tool);
+    if (!o.tcp_in_sensor || tool == nullptr) continue;
+    const int k = static_cast<int>(tool - session.tools.data());
     sum_sq +=
         (*o.tcp_in_sensor - sensor_from_base * (o.base_from_flange * parameters.tcp_in_flange[k]))
             .squaredNorm();

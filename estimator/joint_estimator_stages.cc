@@ -193,7 +193,7 @@ bool HasLatchedEdges(const Session& session) {
 bool HasLatchedVelocities(const Session& session) {
   for (const Observation& o : session.observations)
     for (const Edge& e : o.edges)
-      if (e.base_from_flange && e.flange_velocity) return true;
+      if (e.base_from_flange && e.flange_velocity && !e.flange_velocity->isZero()) return true;
   return false;
 }
 
@@ -306,8 +306,8 @@ StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOp
   state.problem.estimate_latency = options.estimate_latency;
   if (options.estimate_latency && !HasLatchedVelocities(session))
     return Status::InvalidInput(
-        "the latency cannot be estimated: no edge has a flange_velocity (a latched flange pose "
-        "with the flange's velocity at the latch)");
+        "the latency cannot be estimated: no edge has a flange_velocity other than zero (a "
+        "latched flange pose with the flange's velocity at the latch)");
   state.problem.loss_scale = options.loss_scale;
   state.problem.sigma_tcp = tcp_sigma.value_or(Eigen::Vector3d::Ones());
   state.problem.sigma_edge = session.sensor.sigma_edge.value_or(1.0);
@@ -463,15 +463,17 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   // The noise level the residuals imply, from a fit of every observation:
   // the inliers' fit may rest on a few of them (robot pose noise left out
   // made 18 of 21 outliers, and their fit implied ten times the noise).
+  // Where that solve fails, the inliers' values (a failed solve may leave
+  // values that are not finite).
   CalibrationProblem all(session, state->parameters, state->problem);
+  const double rms_at_inliers = WhitenedRms(&all, all.num_tangent());
   ceres::Solver::Summary all_summary;
   JointEstimate all_estimate;
-  const CalibrationParameters at = Solve(options.solver, &all, &all_summary, &all_estimate).ok()
-                                       ? all.Parameters()
-                                       : state->parameters;
+  const bool solved = Solve(options.solver, &all, &all_summary, &all_estimate).ok();
+  const CalibrationParameters at = solved ? all.Parameters() : state->parameters;
+  const double rms = solved ? WhitenedRms(&all, all.num_tangent()) : rms_at_inliers;
   const int dof = all_summary.num_residuals - all.num_tangent();
-  return MisfitStatus(what, session, at, state->problem, options.solver,
-                      WhitenedRms(&all, all.num_tangent()),
+  return MisfitStatus(what, session, at, state->problem, options.solver, rms,
                       scale > max_scale ? max_scale : MaxFitRms(options, dof));
 }
 

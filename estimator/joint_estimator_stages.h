@@ -105,7 +105,7 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
 // Some edge has a latched flange pose (a fixed-beam unit's).
 bool HasLatchedEdges(const Session& session);
 
-// Some edge has a latched flange pose and the flange's velocity there.
+// Some edge has a latched flange pose and a flange velocity other than zero there.
 bool HasLatchedVelocities(const Session& session);
 
 // Every observation has a located TCP.

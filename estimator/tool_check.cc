@@ -264,6 +264,12 @@ StatusOr<CheckInput> ReadCheckInput(const CalibrationResult& calibration, const 
     const Observation& o = check.observations[i];
     const std::string where =
         session + ": observations[" + std::to_string(i) + "] (id \"" + o.id + "\")";
+    // The check's points are whitened by the sensor's noise alone: a declared
+    // robot pose noise would be counted as a shift of the tool.
+    if (!check.RobotNoiseOf(o).IsZero())
+      return Status::InvalidInput(
+          where + ": robot: the check does not model robot pose noise yet; without the field " +
+          "it runs with the sensor's noise alone, and robot pose noise then counts as a shift");
     const int x_index = in.state.ToolIndex(o.tool);
     const auto& undetermined = in.state.undetermined_tools;
     if (std::find(undetermined.begin(), undetermined.end(), o.tool) != undetermined.end())

@@ -289,6 +289,37 @@ TEST(FixedBeamTest, EstimatingTheLatencyNeedsVelocities) {
   EXPECT_NE(r.status().message().find("flange_velocity"), std::string::npos);
 }
 
+// A velocity of zero carries no latency: estimating it from such edges alone
+// is refused as if they had none.
+TEST(FixedBeamTest, EstimatingTheLatencyNeedsAVelocityOtherThanZero) {
+  const Fork fork;
+  Session s = fork.MakeSession();
+  for (Observation& o : s.observations)
+    for (Edge& e : o.edges) e.flange_velocity = Eigen::Vector3d::Zero();
+  EstimateOptions options = FromNearTruth(fork, s);
+  options.joint.estimate_latency = true;
+  const StatusOr<CalibrationResult> r = Estimate(s, options);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
+  EXPECT_NE(r.status().message().find("flange_velocity other than zero"), std::string::npos)
+      << r.status().message();
+}
+
+// beams replaces beams_deg: a session that sets beams and keeps the default
+// beams_deg is written with beams alone, which the reader takes back.
+TEST(FixedBeamTest, BeamsAloneAreWrittenInPlaceOfTheDefaultBeamsDeg) {
+  const Fork fork;
+  Session s = fork.MakeSession();
+  s.sensor.beams_deg = SensorSpec().beams_deg;
+  ASSERT_FALSE(s.sensor.beams_deg.empty());
+  const StatusOr<std::string> text = SessionToJson(s);
+  ASSERT_TRUE(text.ok());
+  EXPECT_EQ(text->find("beams_deg"), std::string::npos);
+  const StatusOr<Session> back = ParseSession(*text, "fork.json");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->sensor.beams.size(), 2u);
+}
+
 TEST(FixedBeamTest, SessionRoundTripsThroughItsFile) {
   const Fork fork;
   Session s = fork.MakeSession();

@@ -278,6 +278,21 @@ TEST_F(ToolCheckSimulatedTest, PredictionIsTheCheckAtZeroShift) {
               ChiSquarePower(3, d.dot(p->shift_covariance[0].inverse() * d), 0.01), 1e-12);
 }
 
+// The check whitens with the sensor's noise alone: a declared robot pose
+// noise is refused, naming it, rather than counted as a shift.
+TEST_F(ToolCheckSimulatedTest, DeclaredRobotNoiseIsRefusedNamingIt) {
+  Session s = Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 1);
+  s.robot = RobotNoise{0.02, 0.005};
+  const StatusOr<ToolCheckReport> r = CheckTools(calibration_, s);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
+  EXPECT_NE(r.status().message().find("observations[0] (id \"check-0\"): robot: "),
+            std::string::npos)
+      << r.status().message();
+  s.robot = RobotNoise{0.0, 0.0};  // An exact robot is today's check.
+  EXPECT_TRUE(CheckTools(calibration_, s).ok());
+}
+
 TEST_F(ToolCheckSimulatedTest, BadInputIsNamed) {
   Session s = Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 1);
   s.observations[0].tool = "gripper";
