@@ -24,52 +24,28 @@
 #include "estimator/estimate.h"
 #include "estimator/joint_estimator.h"
 #include "sim/scenario.h"
+#include "tests/accuracy_util.h"
 #include "tests/synthetic.h"
 
 namespace beamcal {
 namespace {
 
 TEST(RobotNoiseAccuracyTest, DeclaredRobotNoiseIsEfficientAndConsistent) {
-  std::mt19937_64 rng(1701);
   constexpr int kTrials = 1000;
-  int sessions = 0;
-  double ratio = 0.0, nees = 0.0, sum_sq = 0.0, sum_bound = 0.0;
-  for (int trial = 0; trial < kTrials; ++trial) {
-    const Scenario s = RandomScenario(&rng);
+  const Accuracy a = MonteCarlo(kTrials, 1701, [](Scenario* s, std::mt19937_64* rng) {
     GeneralMotionOptions g;
     g.robot = RobotNoise{0.02, 0.005};
-    const Session session = MakeGeneralSession(s, g, &rng);
-    JointEstimate details;
-    const StatusOr<CalibrationResult> r = EstimateJoint(session, JointEstimatorOptions(), &details);
-    EXPECT_TRUE(r.ok()) << r.status().message();
-    if (!r.ok()) continue;
-    const StatusOr<CramerRaoBound> bound =
-        ComputeCramerRaoBound(session, TruthParameters(s), ProblemOptions::WithNoiseOf(session));
-    EXPECT_TRUE(bound.ok());
-    if (!bound.ok()) continue;
-    const Eigen::Vector3d dt = details.parameters.tcp_in_flange[0] - s.tools[0].tcp_in_flange;
-    const double bound_trace = bound->ToolCovariance(s.tools[0].name).trace();
-    ratio += dt.squaredNorm() / bound_trace;
-    sum_sq += dt.squaredNorm();
-    sum_bound += bound_trace;
-    Eigen::Matrix<double, 9, 1> e;
-    e << LogSO3(details.parameters.base_from_sensor.RotationMatrix() *
-                s.base_from_sensor.RotationMatrix().transpose()),
-        details.parameters.base_from_sensor.translation - s.base_from_sensor.translation, dt;
-    nees += e.dot(details.covariance.topLeftCorner<9, 9>().ldlt().solve(e));
-    ++sessions;
-  }
-  ratio /= sessions;
-  nees /= sessions;
+    return MakeGeneralSession(*s, g, rng);
+  });
   std::printf(
       "robot noise: %d sessions, tool RMSE %.5f mm, bound %.5f mm, mean |dt|^2/CRLB %.4f, "
       "mean NEES %.3f (9 dof)\n",
-      sessions, std::sqrt(sum_sq / sessions), std::sqrt(sum_bound / sessions), ratio, nees);
-  RecordProperty("mean_ratio_to_bound", std::to_string(ratio));
-  RecordProperty("mean_nees", std::to_string(nees));
-  EXPECT_EQ(sessions, kTrials);
-  EXPECT_NEAR(ratio, 1.0, 0.05);
-  EXPECT_NEAR(nees, 9.0, 0.15 * 9.0);
+      a.sessions, a.rmse_mm, a.bound_rmse_mm, a.mean_ratio_to_bound, a.mean_nees);
+  RecordProperty("mean_ratio_to_bound", std::to_string(a.mean_ratio_to_bound));
+  RecordProperty("mean_nees", std::to_string(a.mean_nees));
+  EXPECT_EQ(a.sessions, kTrials);
+  EXPECT_NEAR(a.mean_ratio_to_bound, 1.0, 0.05);
+  EXPECT_NEAR(a.mean_nees, 9.0, 0.15 * 9.0);
 }
 
 // The predicted precision of the paper's plan on the paper's cell with the
