@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "core/option_check.h"
+#include "sim/synthetic.h"
 
 namespace beamcal {
 namespace {
@@ -123,13 +124,9 @@ Capsule SimulatedCell::CapsuleFor(const Pose& base_from_flange, const ToolTruth&
 }
 
 Pose SimulatedCell::Perturbed(const Pose& commanded) {
-  if (options_.robot_repeatability_mm == 0.0 && options_.robot_repeatability_deg == 0.0)
-    return commanded;
-  Eigen::Vector3d dp, dr;
-  for (int i = 0; i < 3; ++i) dp[i] = options_.robot_repeatability_mm * Normal();
-  for (int i = 0; i < 3; ++i) dr[i] = options_.robot_repeatability_deg * kDegToRad * Normal();
-  return Pose(Eigen::Quaterniond(ExpSO3(dr) * commanded.RotationMatrix()),
-              commanded.translation + dp);
+  return ReachedPose(commanded,
+                     RobotNoise{options_.robot_repeatability_mm, options_.robot_repeatability_deg},
+                     [this] { return Normal(); });
 }
 
 Status SimulatedCell::CheckPlacement(const Eigen::Vector3d& tcp, const SensorAxes& q) const {

@@ -25,12 +25,12 @@ Observation PointObservation(const Scenario& s, const Pose& flange, const std::s
   return o;
 }
 
-Pose ReachedPose(const Pose& commanded, const RobotNoise& robot, std::mt19937_64* rng) {
+Pose ReachedPose(const Pose& commanded, const RobotNoise& robot,
+                 const std::function<double()>& normal) {
   if (robot.IsZero()) return commanded;
-  std::normal_distribution<double> n(0.0, 1.0);
   Eigen::Vector3d dp, dtheta;
-  for (int i = 0; i < 3; ++i) dp[i] = robot.sigma_p * n(*rng);
-  for (int i = 0; i < 3; ++i) dtheta[i] = robot.sigma_rot_deg * kDegToRad * n(*rng);
+  for (int i = 0; i < 3; ++i) dp[i] = robot.sigma_p * normal();
+  for (int i = 0; i < 3; ++i) dtheta[i] = robot.sigma_rot_deg * kDegToRad * normal();
   return Pose(Eigen::Quaterniond(ExpSO3(dtheta) * commanded.RotationMatrix()),
               commanded.translation + dp);
 }
@@ -54,8 +54,9 @@ Session MakeGeneralSession(const Scenario& s, const GeneralMotionOptions& option
       tcp += options.tcp_move_mm * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
     }
     const Pose commanded = FlangeForTcp(s, rotation, tcp);
-    Observation o = PointObservation(s, ReachedPose(commanded, options.robot, rng),
-                                     "pose-" + std::to_string(j), options.sigma, rng);
+    std::normal_distribution<double> n(0.0, 1.0);
+    const Pose reached = ReachedPose(commanded, options.robot, [&] { return n(*rng); });
+    Observation o = PointObservation(s, reached, "pose-" + std::to_string(j), options.sigma, rng);
     o.base_from_flange = commanded;
     session.observations.push_back(std::move(o));
   }

@@ -6,6 +6,7 @@
 #define BEAMCAL_SIM_SYNTHETIC_H_
 
 #include <Eigen/Core>
+#include <functional>
 #include <random>
 #include <string>
 
@@ -41,8 +42,10 @@ Observation PointObservation(const Scenario& s, const Pose& flange, const std::s
                              const Eigen::Vector3d& sigma, std::mt19937_64* rng, int tool = 0);
 
 // `commanded` reached to the robot noise: (Exp(dtheta) R, p + dp), each
-// component N(0, sigma); `commanded` itself for an exact robot.
-Pose ReachedPose(const Pose& commanded, const RobotNoise& robot, std::mt19937_64* rng);
+// component sigma times a draw of `normal` (N(0, 1); dp first, then dtheta);
+// `commanded` itself, with no draw, for an exact robot.
+Pose ReachedPose(const Pose& commanded, const RobotNoise& robot,
+                 const std::function<double()>& normal);
 
 // options.poses observations of the first tool: the start pose, then general
 // motions from it. Each located TCP is that of the reached pose; the session
