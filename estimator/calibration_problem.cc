@@ -1,16 +1,19 @@
 #include "estimator/calibration_problem.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
 
 #include "core/option_check.h"
 #include "glog/logging.h"
+#include "residuals/correlated_rows_cost.h"
 #include "residuals/edge_error.h"
 #include "residuals/latched_edge_error.h"
 #include "residuals/point_error.h"
 #include "residuals/prior_error.h"
+#include "residuals/robot_shift.h"
 #include "residuals/tangent_prior_error.h"
 
 namespace beamcal {
@@ -133,11 +136,27 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
   sigma_tcp_ = options.sigma_tcp;
   auto add = [this](Block b, ceres::CostFunction* cost, std::initializer_list<double*> parameters) {
     costs_.emplace_back(cost);
-    b.cost = cost;
+    b.measurement = b.cost = cost;
     for (double* p : parameters) b.parameters[b.num_parameters++] = p;
     blocks_.push_back(b);
   };
-  const std::vector<int> stays = StayLengths(session, uses_edges);
+  // The last block added joins robot group `group` (a new one past the end).
+  auto join = [this](size_t group, const RobotNoise& noise, const Eigen::Vector3d& flange) {
+    if (group == robot_groups_.size()) robot_groups_.push_back({{}, noise, nullptr, nullptr});
+    Block& b = blocks_.back();
+    b.robot_group = static_cast<int>(group);
+    b.flange_position = flange;
+    robot_groups_[group].blocks.push_back(static_cast<int>(blocks_.size() - 1));
+  };
+  // The measurements of one stay of the robot (StayLengths) share its error:
+  // one group per stay, made at its first measurement with robot noise.
+  const std::vector<int> stays = StayLengths(session);
+  size_t stay_begin = 0;
+  int stay_group = -1;
+  auto join_stay = [&](const RobotNoise& noise, const Eigen::Vector3d& flange) {
+    if (stay_group < 0) stay_group = static_cast<int>(robot_groups_.size());
+    join(stay_group, noise, flange);
+  };
   double speed_sq_sum = 0.0;
   int num_velocities = 0;
   for (size_t i = 0; i < session.observations.size(); ++i) {
@@ -148,18 +167,18 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
     Block b;
     b.observation = static_cast<int>(i);
     b.tool = k;
+    const RobotNoise robot = session.RobotNoiseOf(o);
+    const bool with_robot = options.robot_noise && !robot.IsZero();
+    if (i == stay_begin + stays[stay_begin]) {
+      stay_begin = i;
+      stay_group = -1;
+    }
     if (!uses_edges[i]) {
       b.size = 3;
       b.active = options.drop_point.empty() || !options.drop_point[i];
-      const RobotNoise robot = session.RobotNoiseOf(o);
-      if (options.robot_noise && !robot.IsZero()) {
-        b.robot = static_cast<int>(robot_points_.size());
-        robot_points_.push_back({rf.toRotationMatrix(), robot, stays[i]});
-      }
-      // Whitened at the initial values (and again by Rewhiten()).
       add(b, TcpPointError::Create(rf, pf, *o.tcp_in_sensor, sigma_tcp_),
           {rotation_, position_, offsets_[k].data()});
-      WhitenPoint(&blocks_.back());
+      if (with_robot) join_stay(robot, pf);
       continue;
     }
     for (size_t e = 0; e < o.edges.size(); ++e) {
@@ -181,7 +200,10 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
                                      options.sigma_edge),
             {rotation_, position_, offsets_[k].data(), &radii_[k], &latency_ms_});
         b.latched = false;
-      } else if (with_lag) {
+        if (with_robot) join(robot_groups_.size(), robot, edge.base_from_flange->translation);
+        continue;
+      }
+      if (with_lag) {
         add(b,
             BeamEdgeLagError::Create(rf, pf, edge.axes, beam, half_width, edge.scan, edge.blocked,
                                      options.sigma_edge),
@@ -192,7 +214,52 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
                                   options.sigma_edge),
             {rotation_, position_, offsets_[k].data(), &radii_[k]});
       }
+      if (with_robot) join_stay(robot, pf);
     }
+  }
+  // A group with edges carries the robot's error as an unknown; the others'
+  // blocks mix their measurements (whitened at the initial values, and again
+  // by Rewhiten()) over the group's parameter blocks: those of its longest
+  // member, which every member's begin with (one tool).
+  for (RobotGroup& group : robot_groups_) {
+    const bool edges = std::any_of(group.blocks.begin(), group.blocks.end(), [&](int j) {
+      return blocks_[j].edge >= 0 && !blocks_[j].latched;
+    });
+    if (edges) {
+      group.shift = std::make_unique<RobotShift>();
+      RobotShift& shift = *group.shift;
+      const Block& first = blocks_[group.blocks[0]];
+      shift.flange_rotation =
+          session.observations[first.observation].base_from_flange.RotationMatrix();
+      shift.tcp_in_flange = first.parameters[2];
+      for (int j : group.blocks) {
+        Block& b = blocks_[j];
+        b.parameters[b.num_parameters++] = shift.u;
+        costs_.emplace_back(new RobotShiftedCost(b.measurement, &shift.sqrt_covariance));
+        b.cost = costs_.back().get();
+      }
+      UpdateShift(&shift, group.noise);
+      continue;
+    }
+    std::vector<const ceres::CostFunction*> members;
+    const Block* longest = &blocks_[group.blocks[0]];
+    for (int j : group.blocks) {
+      members.push_back(blocks_[j].measurement);
+      if (blocks_[j].num_parameters > longest->num_parameters) longest = &blocks_[j];
+    }
+    group.rows = std::make_unique<CorrelatedGroup>(members);
+    const std::array<double*, 6> parameters = longest->parameters;
+    const int num_parameters = longest->num_parameters;
+    for (size_t m = 0; m < group.blocks.size(); ++m) {
+      Block& b = blocks_[group.blocks[m]];
+      CHECK(std::equal(b.parameters.begin(), b.parameters.begin() + b.num_parameters,
+                       parameters.begin()));
+      b.parameters = parameters;
+      b.num_parameters = num_parameters;
+      costs_.emplace_back(new CorrelatedRowsCost(group.rows.get(), static_cast<int>(m), b.size));
+      b.cost = costs_.back().get();
+    }
+    WhitenGroup(group);
   }
   // mm/s to mm/ms.
   if (num_velocities > 0) latency_mm_per_ms_ = 1e-3 * std::sqrt(speed_sq_sum / num_velocities);
@@ -226,41 +293,179 @@ Eigen::Matrix3d RobotNoiseCovariance(const RobotNoise& robot,
   return sensor_rotation.transpose() * in_base * sensor_rotation;
 }
 
-void CalibrationProblem::WhitenPoint(Block* b) {
-  Eigen::Matrix3d sqrt_information;
-  if (b->robot < 0) {
-    // The sensor's noise alone: the diagonal whitening, number for number.
-    b->sqrt_covariance = sigma_tcp_.asDiagonal();
-    sqrt_information = sigma_tcp_.cwiseInverse().asDiagonal();
-  } else {
-    const RobotPoint& robot = robot_points_[b->robot];
-    const Eigen::Matrix3d sensor_rotation =
-        Eigen::Map<const Eigen::Quaterniond>(rotation_).normalized().toRotationMatrix();
-    // A stay of k located TCPs shares one robot error: their mean has
-    // covariance S / k + C_robot, which k blocks of S + k C_robot each carry
-    // exactly (k (S + k C)^-1 = (S / k + C)^-1, and the same normal equations).
-    const Eigen::Matrix3d covariance =
-        Eigen::Matrix3d(sigma_tcp_.cwiseAbs2().asDiagonal()) +
-        robot.stay * RobotNoiseCovariance(robot.noise, sensor_rotation, robot.flange_rotation,
-                                          Eigen::Map<const Eigen::Vector3d>(b->parameters[2]));
-    // C = L L^T (positive definite: sigma_tcp > 0); W = L^-1, so W^T W = C^-1.
-    b->sqrt_covariance = covariance.llt().matrixL();
-    sqrt_information =
-        b->sqrt_covariance.triangularView<Eigen::Lower>().solve(Eigen::Matrix3d::Identity());
+// The robot's pose error in a measurement. The measurement depends on the
+// flange and sensor poses only through H_S^-1 H_F, so moving the flange on
+// the left by (dp, dtheta), (Exp(dtheta) R_F, p_F + dp), is moving the
+// sensor instead: H_S^-1 H_F' = H_S'^-1 H_F for
+//
+//   R_S' = Exp(-dtheta) R_S,   p_S' = p_S - dp + [p_S - p_F]x dtheta
+//
+// (to first order; the flange's rotation about p_F moves p_S relative to it).
+// With J_phi and J_p the measurement's derivatives by a left rotation phi of
+// the sensor and by its position,
+//
+//   dr = -J_p dp + (J_p [p_S - p_F]x - J_phi) dtheta.
+//
+// J_phi is half the derivative by the tangent of ceres::EigenQuaternionManifold
+// (its Plus turns by twice the tangent's length). For a located TCP this is
+// RobotNoiseCovariance's R_S^T (dp - [R_F t]x dtheta) (tests), and the same
+// holds for every edge residual, latched or not, without a model of its own.
+// A latched edge's latency correction moves p_F by a fraction of a mm, which
+// changes G by far less than the noise it carries.
+Eigen::MatrixXd CalibrationProblem::RobotPoseJacobian(const Block& b) const {
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  RowMajor d_rotation(b.size, 4), d_position(b.size, 3);
+  std::array<double*, 6> jacobians{};
+  jacobians[0] = d_rotation.data();
+  jacobians[1] = d_position.data();
+  Eigen::VectorXd r(b.size);
+  CHECK(b.measurement->Evaluate(b.parameters.data(), r.data(), jacobians.data()));
+  Eigen::Matrix<double, 4, 3, Eigen::RowMajor> plus;
+  CHECK(quaternion_manifold_.PlusJacobian(rotation_, plus.data()));
+  const Eigen::MatrixXd d_phi = 0.5 * d_rotation * plus;
+  const Eigen::Vector3d lever = Eigen::Map<const Eigen::Vector3d>(position_) - b.flange_position;
+  Eigen::Matrix3d cross;
+  cross << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
+  Eigen::MatrixXd g(b.size, 6);
+  g.leftCols(3) = -d_position;
+  g.rightCols(3) = d_position * cross - d_phi;
+  return g;
+}
+
+double CalibrationProblem::WhitenGroup(const RobotGroup& group) {
+  const double sigma_rot = group.noise.sigma_rot_deg * kDegToRad;
+  Eigen::Matrix<double, 6, 1> robot_variance;
+  robot_variance << Eigen::Vector3d::Constant(group.noise.sigma_p * group.noise.sigma_p),
+      Eigen::Vector3d::Constant(sigma_rot * sigma_rot);
+  // The active blocks whiten together by W = Q^-1/2, Q = I + G Sigma G^T of
+  // their measurements (each already whitened by the sensor's noise), the
+  // symmetric root: any W with W Q W^T = I gives the likelihood, and each
+  // block's rows of W r are N(0, I) for the outlier test; the symmetric one
+  // keeps a gross error mostly in its own block, whatever the order. For a
+  // stay of k located TCPs (G the same for all) it is w_i = (r_i - rbar) +
+  // (I + k B)^-1/2 rbar, B = G Sigma G^T: the deviations from the stay's
+  // mean as they are, the mean with the robot's share. A block left out is
+  // whitened as the next one after the active blocks (the last rows of L^-1,
+  // L L^T the Q of them and it): its error given theirs (a left-out locate
+  // against its stay's others, whose mean pins the robot's error down;
+  // against its marginal noise a gross error the size of the robot's would
+  // pass).
+  const CorrelatedGroup& rows = *group.rows;
+  std::vector<int> active, left_out;  // Members (indices into group.blocks).
+  std::vector<Eigen::MatrixXd> jacobians;
+  int num_active_rows = 0;
+  for (size_t m = 0; m < group.blocks.size(); ++m) {
+    const Block& b = blocks_[group.blocks[m]];
+    jacobians.push_back(RobotPoseJacobian(b));
+    if (!b.active) {
+      left_out.push_back(static_cast<int>(m));
+      continue;
+    }
+    active.push_back(static_cast<int>(m));
+    num_active_rows += b.size;
   }
-  // Point blocks are TcpPointError (the constructor above).
-  static_cast<TcpPointError*>(b->cost)->SetSqrtInformation(sqrt_information);
+  // G of the active members, then of `last` if any.
+  auto stacked = [&](int last) {
+    const int extra = last < 0 ? 0 : static_cast<int>(jacobians[last].rows());
+    Eigen::MatrixXd g(num_active_rows + extra, 6);
+    int row = 0;
+    for (int m : active) {
+      g.middleRows(row, jacobians[m].rows()) = jacobians[m];
+      row += static_cast<int>(jacobians[m].rows());
+    }
+    if (last >= 0) g.bottomRows(extra) = jacobians[last];
+    return g;
+  };
+  auto covariance = [&](const Eigen::MatrixXd& g) -> Eigen::MatrixXd {
+    return Eigen::MatrixXd::Identity(g.rows(), g.rows()) +
+           g * robot_variance.asDiagonal() * g.transpose();
+  };
+  // Scatters `local` (rows of member `to`, columns of the active members and
+  // then of `last`) into the group's weights.
+  Eigen::MatrixXd weights = Eigen::MatrixXd::Zero(rows.num_residuals(), rows.num_residuals());
+  auto scatter = [&](const Eigen::MatrixXd& local, int local_row, int to, int last) {
+    const int size = blocks_[group.blocks[to]].size;
+    int column = 0;
+    for (int m : active) {
+      const int width = blocks_[group.blocks[m]].size;
+      weights.block(rows.Row(to), rows.Row(m), size, width) =
+          local.block(local_row, column, size, width);
+      column += width;
+    }
+    if (last >= 0)
+      weights.block(rows.Row(to), rows.Row(last), size, size) =
+          local.block(local_row, column, size, size);
+  };
+  if (!active.empty()) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(covariance(stacked(-1)));
+    const Eigen::MatrixXd w = eigen.operatorInverseSqrt();
+    for (int a = 0, row = 0; a < static_cast<int>(active.size()); ++a) {
+      scatter(w, row, active[a], -1);
+      row += blocks_[group.blocks[active[a]]].size;
+    }
+  }
+  for (int m : left_out) {
+    const Eigen::MatrixXd q = covariance(stacked(m));
+    const Eigen::MatrixXd l = q.llt().matrixL();
+    const Eigen::MatrixXd inverse =
+        l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(q.rows(), q.rows()));
+    scatter(inverse, num_active_rows, m, m);
+  }
+  const double change = (weights - rows.weights()).norm() / rows.weights().norm();
+  group.rows->SetWeights(std::move(weights));
+  return change;
+}
+
+double CalibrationProblem::UpdateShift(RobotShift* shift, const RobotNoise& noise) {
+  // RobotNoiseCovariance in {B} (R_S = I), at the tool's offset now. Its
+  // symmetric root: with sigma_p = 0 it is singular (no error along the
+  // tool), where a Cholesky factor does not exist.
+  const Eigen::Matrix3d covariance =
+      RobotNoiseCovariance(noise, Eigen::Matrix3d::Identity(), shift->flange_rotation,
+                           Eigen::Map<const Eigen::Vector3d>(shift->tcp_in_flange));
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+  const Eigen::Matrix3d root = eigen.eigenvectors() *
+                               eigen.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() *
+                               eigen.eigenvectors().transpose();
+  const double before = shift->sqrt_covariance.norm();
+  const double change =
+      before > 0.0 ? (root - shift->sqrt_covariance).norm() / before : (root.norm() > 0.0 ? 1 : 0);
+  shift->sqrt_covariance = root;
+  return change;
 }
 
 double CalibrationProblem::Rewhiten() {
   double change = 0.0;
-  for (Block& b : blocks_) {
-    if (b.robot < 0) continue;
-    const Eigen::Matrix3d before = b.sqrt_covariance;
-    WhitenPoint(&b);
-    change = std::max(change, (b.sqrt_covariance - before).norm() / before.norm());
-  }
+  for (RobotGroup& group : robot_groups_)
+    change = std::max(
+        change, group.shift ? UpdateShift(group.shift.get(), group.noise) : WhitenGroup(group));
   return change;
+}
+
+bool CalibrationProblem::has_robot_shifts() const {
+  return std::any_of(robot_groups_.begin(), robot_groups_.end(),
+                     [](const RobotGroup& g) { return g.shift != nullptr; });
+}
+
+double CalibrationProblem::RobotShiftSquaredNorm() const {
+  double sum = 0.0;
+  for (const RobotGroup& group : robot_groups_)
+    if (group.shift) sum += Eigen::Map<const Eigen::Vector3d>(group.shift->u).squaredNorm();
+  return sum;
+}
+
+Status CalibrationProblem::FitRobotShifts() {
+  if (!has_robot_shifts()) return Status::Ok();
+  for (double* block : estimated_blocks_) problem_->SetParameterBlockConstant(block);
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_SCHUR;
+  options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, problem_.get(), &summary);
+  for (double* block : estimated_blocks_) problem_->SetParameterBlockVariable(block);
+  if (summary.termination_type == ceres::FAILURE)
+    return Status::NotConverged("fitting the robot's errors failed: " + summary.message);
+  return Status::Ok();
 }
 
 void CalibrationProblem::Build() {
@@ -277,6 +482,10 @@ void CalibrationProblem::Build() {
   // of estimated_blocks() never changes.
   problem_->AddParameterBlock(rotation_, 4, &quaternion_manifold_);
   problem_->AddParameterBlock(position_, 3);
+  for (RobotGroup& group : robot_groups_)
+    if (group.shift)
+      group.shift->prior_id =
+          problem_->AddResidualBlock(&group.shift->prior, nullptr, group.shift->u);
 
   const size_t num_tools = tool_names_.size();
   std::vector<bool> tool_used(num_tools, false), tool_has_edges(num_tools, false);
@@ -358,7 +567,10 @@ void CalibrationProblem::SetOutliers(const std::vector<bool>& drop_point,
     changed = changed || b.active == drop;
     b.active = !drop;
   }
-  if (changed) Build();
+  if (!changed) return;
+  Build();
+  // A robot group whitens its active blocks together.
+  Rewhiten();
 }
 
 void CalibrationProblem::AddTangentPrior(const Eigen::MatrixXd& directions,
@@ -405,12 +617,33 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockResiduals() const {
   return out;
 }
 
-StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian() {
+std::vector<Eigen::VectorXd> CalibrationProblem::BlockErrorsMm() const {
+  std::vector<Eigen::VectorXd> out;
+  out.reserve(blocks_.size());
+  for (const Block& b : blocks_) {
+    Eigen::VectorXd r(b.size);
+    b.measurement->Evaluate(b.parameters.data(), r.data(), nullptr);
+    if (b.edge < 0 && !b.prior) {
+      r = r.cwiseProduct(sigma_tcp_);
+    } else if (!b.prior) {
+      r *= b.sigma_mm;
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   ceres::Problem::EvaluateOptions options;
   options.apply_loss_function = false;
   options.parameter_blocks = estimated_blocks_;
   for (const Block& b : blocks_)
     if (b.active) options.residual_blocks.push_back(b.id);
+  for (const RobotGroup& group : robot_groups_) {
+    if (!shifts || !group.shift) continue;
+    options.parameter_blocks.push_back(group.shift->u);
+    options.residual_blocks.push_back(group.shift->prior_id);
+  }
   ceres::CRSMatrix jacobian;
   double cost = 0.0;
   // Ceres' Evaluate fails on a non-finite residual or Jacobian entry and then
@@ -419,12 +652,15 @@ StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian() {
     return Status::NotConverged(
         "the residuals or their derivatives are not finite at this estimate "
         "(the data overflow the arithmetic)");
-  CHECK_EQ(jacobian.num_cols, num_tangent());
+  CHECK_EQ(jacobian.num_cols,
+           static_cast<int>(options.parameter_blocks.size() - estimated_blocks_.size()) * 3 +
+               num_tangent());
   return jacobian;
 }
 
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
-  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian();
+  // The robot shifts held where they are: the geometry of the measurements.
+  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(false);
   if (!jacobian.ok()) return jacobian.status();
   Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
   for (int row = 0; row < jacobian->num_rows; ++row)
@@ -434,10 +670,14 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
 }
 
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
-  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian();
+  const bool shifts = has_robot_shifts();
+  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
   if (!jacobian.ok()) return jacobian.status();
-  if (num_residuals) *num_residuals = jacobian->num_rows;
-  Eigen::MatrixXd information = InformationFromJacobian(*jacobian);
+  // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
+  // degrees of freedom are the rows without the priors'.
+  const int num_shift_columns = jacobian->num_cols - num_tangent();
+  if (num_residuals) *num_residuals = jacobian->num_rows - num_shift_columns;
+  Eigen::MatrixXd information = InformationFromJacobian(*jacobian, shifts ? num_tangent() : -1);
   if (!information.allFinite())
     return Status::NotConverged(
         "the information matrix is not finite at this estimate "
@@ -445,13 +685,12 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
   return information;
 }
 
-std::vector<int> StayLengths(const Session& session, const std::vector<bool>& uses_edges) {
+std::vector<int> StayLengths(const Session& session) {
   const auto same_stay = [&](size_t i, size_t j) {
     const Observation& a = session.observations[i];
     const Observation& b = session.observations[j];
     const RobotNoise ra = session.RobotNoiseOf(a), rb = session.RobotNoiseOf(b);
-    return !uses_edges[i] && !uses_edges[j] && a.tool == b.tool &&
-           a.base_from_flange.translation == b.base_from_flange.translation &&
+    return a.tool == b.tool && a.base_from_flange.translation == b.base_from_flange.translation &&
            a.base_from_flange.rotation.coeffs() == b.base_from_flange.rotation.coeffs() &&
            ra.sigma_p == rb.sigma_p && ra.sigma_rot_deg == rb.sigma_rot_deg;
   };
@@ -463,14 +702,36 @@ std::vector<int> StayLengths(const Session& session, const std::vector<bool>& us
   return stays;
 }
 
-Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian) {
-  Eigen::MatrixXd info = Eigen::MatrixXd::Zero(jacobian.num_cols, jacobian.num_cols);
+Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nuisance_begin) {
+  const int n = nuisance_begin < 0 ? jacobian.num_cols : nuisance_begin;
+  const int num_nuisance = (jacobian.num_cols - n) / 3;
+  Eigen::MatrixXd info = Eigen::MatrixXd::Zero(n, n);
+  // Per nuisance block: its 3 x 3 information and its coupling with the rest.
+  std::vector<Eigen::Matrix3d> own(num_nuisance, Eigen::Matrix3d::Zero());
+  std::vector<Eigen::MatrixXd> coupling(num_nuisance);
   for (int row = 0; row < jacobian.num_rows; ++row) {
     const int begin = jacobian.rows[row], end = jacobian.rows[row + 1];
-    for (int a = begin; a < end; ++a)
-      for (int b = begin; b < end; ++b)
-        info(jacobian.cols[a], jacobian.cols[b]) += jacobian.values[a] * jacobian.values[b];
+    for (int a = begin; a < end; ++a) {
+      const int ca = jacobian.cols[a];
+      for (int b = begin; b < end; ++b) {
+        const int cb = jacobian.cols[b];
+        const double v = jacobian.values[a] * jacobian.values[b];
+        if (ca < n && cb < n) {
+          info(ca, cb) += v;
+        } else if (ca >= n && cb >= n) {
+          own[(ca - n) / 3]((ca - n) % 3, (cb - n) % 3) += v;
+        } else if (ca >= n) {
+          Eigen::MatrixXd& c = coupling[(ca - n) / 3];
+          if (c.size() == 0) c = Eigen::MatrixXd::Zero(3, n);
+          c((ca - n) % 3, cb) += v;
+        }
+      }
+    }
   }
+  // Schur complement: I_xx - I_xu I_uu^-1 I_ux (I_uu holds the prior's
+  // identity: positive definite).
+  for (int g = 0; g < num_nuisance; ++g)
+    if (coupling[g].size() > 0) info -= coupling[g].transpose() * own[g].llt().solve(coupling[g]);
   return info;
 }
 

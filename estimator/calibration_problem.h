@@ -17,6 +17,8 @@
 #include "core/geometry.h"
 #include "core/session.h"
 #include "core/status.h"
+#include "residuals/correlated_rows_cost.h"
+#include "residuals/robot_shift.h"
 
 namespace beamcal {
 
@@ -137,18 +139,25 @@ class CalibrationProblem {
     int edge = -1;          // -1 for a located TCP.
     int tool = -1;          // Session tool index; -1 for a prior.
     int size = 0;           // 3 for a point, 1 for an edge or a prior.
-    double sigma_mm = 0.0;  // For edges and priors; points use sqrt_covariance.
-    // A point's L of C = L L^T (its whitening is L^-1): diag(sigma_tcp)
-    // without robot noise.
-    Eigen::Matrix3d sqrt_covariance = Eigen::Matrix3d::Zero();
+    double sigma_mm = 0.0;  // For edges and priors; points are per axis of sigma_tcp.
     bool prior = false;
     // A latched edge (LatchedEdgeError): it depends on the sensor rotation
     // through more than the predicted TCP (the flange origin, the path).
     bool latched = false;
-    bool active = true;                   // In the problem: false for a left-out outlier.
-    ceres::CostFunction* cost = nullptr;  // Owned by the problem.
-    int robot = -1;  // A point's index among those with robot noise; -1 for none.
-    std::array<double*, 5> parameters{};
+    bool active = true;  // In the problem: false for a left-out outlier.
+    // The measurement's residual, whitened by the sensor's noise; and the
+    // block's cost in the problem: the same, or with robot pose noise its
+    // rows of the group that shares the robot's error (CorrelatedRowsCost).
+    // Both owned by the problem.
+    ceres::CostFunction* measurement = nullptr;
+    ceres::CostFunction* cost = nullptr;
+    // With robot pose noise: the group (of robot_groups()) and the logged
+    // flange position the robot's error is about; -1 for none.
+    int robot_group = -1;
+    Eigen::Vector3d flange_position = Eigen::Vector3d::Zero();
+    // The cost's parameter blocks (the measurement's first, then a robot
+    // shift's u where the block has one).
+    std::array<double*, 6> parameters{};
     int num_parameters = 0;
   };
 
@@ -195,8 +204,14 @@ class CalibrationProblem {
   bool estimates_latency() const { return estimates_latency_; }
 
   // Whitened residuals of every block of blocks() (left out or not) without
-  // the loss, in blocks() order, at the current values.
+  // the loss, in blocks() order, at the current values. A block left out of
+  // a robot group is whitened as the group's next block after its active
+  // ones (its error given theirs).
   std::vector<Eigen::VectorXd> BlockResiduals() const;
+  // The measurements' errors in mm (predicted - measured: a located TCP per
+  // axis of {S}, an edge along its scan or path), in blocks() order; priors
+  // in their sigmas.
+  std::vector<Eigen::VectorXd> BlockErrorsMm() const;
   // J^T J of the whitened residuals of the active blocks without the loss, in
   // the tangent space of estimated_blocks() (rotation tangent = half the
   // rotation angle, as ceres::EigenQuaternionManifold). Also returns the
@@ -211,23 +226,66 @@ class CalibrationProblem {
 
   int num_observations_used() const { return num_observations_used_; }
 
-  // Whether some located TCP carries robot pose noise: its whitening then
-  // depends on the estimate (RobotNoiseCovariance) and Rewhiten() updates it.
-  bool has_robot_noise() const { return !robot_points_.empty(); }
-  // Whitens each located TCP with robot noise at the current values; returns
-  // the largest change of a whitening relative to its norm (0 without robot
+  // Blocks whose measurements share one robot pose error: the located TCPs
+  // and the edges of one stay of the robot (StayLengths); a latched edge
+  // alone (each latched at its own moment of the robot's path).
+  //
+  // A group with edges (not latched) carries the robot's error as an unknown
+  // (RobotShiftedCost): the edges respond to it nonlinearly. The others are
+  // whitened by its first-order covariance (CorrelatedRowsCost): a located
+  // TCP is linear in it, and a latched edge crosses its beam.
+  struct RobotShift {
+    double u[3] = {0.0, 0.0, 0.0};  // The TCP's displacement is L u in {B}.
+    Eigen::Matrix3d sqrt_covariance = Eigen::Matrix3d::Zero();  // L.
+    Eigen::Matrix3d flange_rotation;                            // Of the stay.
+    double* tcp_in_flange = nullptr;                            // The tool's offset block.
+    RobotShiftPrior prior;
+    ceres::ResidualBlockId prior_id = nullptr;
+  };
+  struct RobotGroup {
+    std::vector<int> blocks;  // Indices into blocks(), in order.
+    RobotNoise noise;
+    // Either the members' residuals and their whitening, which the blocks'
+    // costs (CorrelatedRowsCost) read, or the robot's error as an unknown.
+    std::unique_ptr<CorrelatedGroup> rows;
+    std::unique_ptr<RobotShift> shift;
+  };
+  const std::vector<RobotGroup>& robot_groups() const { return robot_groups_; }
+  // Whether some measurement carries robot pose noise: its whitening then
+  // depends on the estimate (through the measurement's Jacobian) and
+  // Rewhiten() updates it.
+  bool has_robot_noise() const { return !robot_groups_.empty(); }
+  // Whether some group carries the robot's error as an unknown (a parameter
+  // block of 3 per group besides estimated_blocks(): Information() is their
+  // Schur complement, Jacobian() holds them where they are).
+  bool has_robot_shifts() const;
+  // The squared norm of the robot shifts' priors (sum of |u|^2): their share
+  // of the problem's chi-square beside BlockResiduals().
+  double RobotShiftSquaredNorm() const;
+  // Fits the robot shifts with the estimated blocks held (the residuals of a
+  // problem built at given values, as a report shows them).
+  Status FitRobotShifts();
+  // Whitens each robot group at the current values; returns the largest
+  // change of a block's weights relative to their norm (0 without robot
   // noise).
   double Rewhiten();
+  // The robot's pose error as block b's measurement (sensor-whitened) sees
+  // it, to first order at the current values: dr = G (dp, dtheta), for the
+  // reached flange pose (Exp(dtheta) R_F, p_F + dp) about the logged one.
+  // size x 6.
+  Eigen::MatrixXd RobotPoseJacobian(const Block& b) const;
 
  private:
   // A new ceres::Problem of the active blocks, and the layout they estimate.
   void Build();
-  // Sets point block b's sqrt_covariance and its cost's whitening at the
-  // current values.
-  void WhitenPoint(Block* b);
+  // Sets the whitening of `group` (or the robot shift's L) at the current
+  // values; returns its change relative to its norm.
+  double WhitenGroup(const RobotGroup& group);
+  double UpdateShift(RobotShift* shift, const RobotNoise& noise);
   // The whitened Jacobian of the active blocks over estimated_blocks(),
-  // without the loss.
-  StatusOr<ceres::CRSMatrix> EvaluateJacobian();
+  // without the loss; with `shifts`, also of the robot shifts' priors, over
+  // the shifts' u after them (in robot_groups() order).
+  StatusOr<ceres::CRSMatrix> EvaluateJacobian(bool shifts);
 
   // Of the session's tools: names and which are references (given offsets).
   std::vector<std::string> tool_names_;
@@ -252,14 +310,7 @@ class CalibrationProblem {
   double latency_mm_per_ms_ = 0.0;
 
   std::vector<Block> blocks_;
-  // Located TCPs with robot noise (Block::robot): flange rotation, noise,
-  // and how many located TCPs share the robot's pose with it (StayLengths).
-  struct RobotPoint {
-    Eigen::Matrix3d flange_rotation;
-    RobotNoise noise;
-    int stay = 1;
-  };
-  std::vector<RobotPoint> robot_points_;
+  std::vector<RobotGroup> robot_groups_;
   Eigen::Vector3d sigma_tcp_;
   std::vector<double*> estimated_blocks_;
   std::vector<int> tangent_sizes_;
@@ -279,20 +330,27 @@ class CalibrationProblem {
 //
 // and its covariance is R_S^T (sigma_p^2 I + sigma_rot^2 [a]x [a]x^T) R_S,
 // with [a]x [a]x^T = |a|^2 I - a a^T: the rotation noise acts across the tool
-// (a 300 mm tool turns 0.005 deg into 0.026 mm), not along it.
+// (a 300 mm tool turns 0.005 deg into 0.026 mm), not along it. The planner
+// uses this closed form; the estimator gets the same (and the edges' share)
+// from each measurement's Jacobian (CalibrationProblem::RobotPoseJacobian).
 Eigen::Matrix3d RobotNoiseCovariance(const RobotNoise& robot,
                                      const Eigen::Matrix3d& sensor_rotation,
                                      const Eigen::Matrix3d& flange_rotation,
                                      const Eigen::Vector3d& tcp_in_flange);
 
-// Per observation, how many located TCPs were taken while the robot stayed
-// where it was: the length of the run of consecutive observations with the
-// same tool, the same logged flange pose (bit for bit) and the same robot
-// noise that it belongs to, 1 for an observation that uses its edges.
-std::vector<int> StayLengths(const Session& session, const std::vector<bool>& uses_edges);
+// Per observation, how many observations were taken while the robot stayed
+// where it was (the paper's sensor moves its beams about a robot standing
+// still): the length of the run of consecutive observations with the same
+// tool, the same logged flange pose (bit for bit) and the same robot noise
+// that it belongs to. Their located TCPs and edges share one robot error
+// (latched edges excepted: each has its own pose).
+std::vector<int> StayLengths(const Session& session);
 
 // J^T J of a Jacobian, accumulated row by row (it is tall and stays sparse).
-Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian);
+// Columns from `nuisance_begin` on are nuisance unknowns in blocks of 3 that
+// no row shares with another (robot shifts): they are eliminated (the Schur
+// complement), so that the information is that of the columns before them.
+Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nuisance_begin = -1);
 
 // The observations' measurement kinds as ProblemOptions would use them: true
 // where observation i contributes its edges.

@@ -78,7 +78,7 @@ StatusOr<CalibrationResult> FinishAlgebraic(const Session& session, const Calibr
   result.rank = observability->rank;
   result.unobservable = observability->unobservable;
   result.determined = observability->determined;
-  result.residuals = SummarizeResiduals(&problem);
+  result.residuals = SummarizeResiduals(problem);
   result.per_observation = ObservationResiduals(session, x, problem_options, {});
   if (SessionGivesNoise(session, problem_options.measurements)) {
     const double rms_sigma = WhitenedRms(&problem, observability->rank);

@@ -55,15 +55,18 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const ProblemOptions& options,
                                                       const std::vector<int>& outliers) {
   CalibrationProblem problem(session, parameters, Plain(options));
+  // The robot's errors (where they are unknowns) fitted at these values;
+  // failing that, held at none.
+  problem.FitRobotShifts();
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
   std::vector<ObservationResidual> out(session.observations.size());
   std::vector<double> squared(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
     if (block.prior) continue;
     squared[block.observation] += residuals[b].squaredNorm();
-    if (block.edge >= 0)
-      out[block.observation].edges_mm.push_back(residuals[b](0) * block.sigma_mm);
+    if (block.edge >= 0) out[block.observation].edges_mm.push_back(errors[b](0));
   }
   const Pose sensor_from_base = parameters.base_from_sensor.Inverse();
   for (size_t i = 0; i < out.size(); ++i) {
@@ -89,7 +92,7 @@ bool SessionGivesNoise(const Session& session, MeasurementKind measurements) {
 
 double WhitenedRms(CalibrationProblem* problem, int num_parameters) {
   const std::vector<Eigen::VectorXd> residuals = problem->BlockResiduals();
-  double sum = 0.0;
+  double sum = problem->RobotShiftSquaredNorm();
   int count = 0;
   for (const Eigen::VectorXd& r : residuals) {
     sum += r.squaredNorm();

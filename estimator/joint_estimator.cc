@@ -78,20 +78,14 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
   return InitialEstimateFrom(session, LocatedPointsSession(session), options, method);
 }
 
-ResidualSummary SummarizeResiduals(CalibrationProblem* problem) {
-  return SummarizeResiduals(*problem, problem->BlockResiduals());
-}
-
-ResidualSummary SummarizeResiduals(const CalibrationProblem& problem,
-                                   const std::vector<Eigen::VectorXd>& residuals) {
+ResidualSummary SummarizeResiduals(const CalibrationProblem& problem) {
+  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
   ResidualSummary summary;
   double sum_sq_mm = 0.0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
     if (block.prior || !block.active) continue;
-    const Eigen::VectorXd mm = block.edge < 0
-                                   ? Eigen::VectorXd(block.sqrt_covariance * residuals[b])
-                                   : Eigen::VectorXd(residuals[b] * block.sigma_mm);
+    const Eigen::VectorXd& mm = errors[b];
     sum_sq_mm += mm.squaredNorm();
     summary.max = std::max(summary.max, mm.cwiseAbs().maxCoeff());
     summary.count += static_cast<int>(mm.size());

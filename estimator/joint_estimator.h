@@ -111,10 +111,7 @@ std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& 
 
 // Count, RMS and largest magnitude (mm) of the residual components of the
 // active measurement blocks of `problem` at its values.
-ResidualSummary SummarizeResiduals(CalibrationProblem* problem);
-// The same from the problem's BlockResiduals().
-ResidualSummary SummarizeResiduals(const CalibrationProblem& problem,
-                                   const std::vector<Eigen::VectorXd>& residuals);
+ResidualSummary SummarizeResiduals(const CalibrationProblem& problem);
 
 // Chi-square quantile for 1 or 3 degrees of freedom.
 double ChiSquareQuantile(int dof, double probability);

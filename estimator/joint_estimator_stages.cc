@@ -29,8 +29,13 @@ constexpr int kMaxRewhitenRounds = 8;
 // Solves `problem` from its current values (re-whitened as above).
 Status Solve(const ceres::Solver::Options& options, CalibrationProblem* problem,
              ceres::Solver::Summary* summary, JointEstimate* est) {
+  // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
+  // Schur solver eliminates them first.
+  ceres::Solver::Options solver = options;
+  if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
+    solver.linear_solver_type = ceres::DENSE_SCHUR;
   for (int round = 0;; ++round) {
-    ceres::Solve(options, &problem->problem(), summary);
+    ceres::Solve(solver, &problem->problem(), summary);
     est->iterations += static_cast<int>(summary->iterations.size());
     if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
       return Status::NotConverged("the solver failed: " + summary->message);
@@ -123,7 +128,7 @@ std::string OutliersOfTheModel(const Session& session, const CalibrationProblem&
   if (*scale > *max_scale)
     return "the residuals spread " + FormatNumber("%.3g", *scale) +
            " times as wide as the declared noise";
-  double inlier_sum = 0.0;
+  double inlier_sum = problem.RobotShiftSquaredNorm();
   int inlier_count = 0;
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior && problem.blocks()[b].active) {
@@ -291,15 +296,6 @@ StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOp
       (!state.any_points || tcp_sigma) && (!state.any_edges || session.sensor.sigma_edge);
   // With the sensor's noise unknown one variance factor scales all of it.
   state.problem.robot_noise = state.estimate.sigma_known;
-  // The edges of one locate share its pose's robot noise, which their
-  // one-edge residuals cannot carry: refused rather than answered with an
-  // overconfident covariance.
-  for (size_t i = 0; i < uses_edges.size() && state.problem.robot_noise; ++i)
-    if (uses_edges[i] && !session.RobotNoiseOf(session.observations[i]).IsZero())
-      return Status::InvalidInput(
-          "observations[" + std::to_string(i) + "] (id \"" + session.observations[i].id +
-          "\"): the estimate from edges does not model the declared robot pose noise (robot): "
-          "use the located TCPs (method joint, observations with tcp_S)");
 
   state.problem.measurements = options.measurements;
   state.problem.estimate_radius = options.estimate_radius;
@@ -564,7 +560,7 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
   const CalibrationParameters& parameters = state->parameters;
   CalibrationResult result;
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  result.residuals = SummarizeResiduals(problem, residuals);
+  result.residuals = SummarizeResiduals(problem);
   est.cost_per_observation.assign(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior && problem.blocks()[b].active)

@@ -20,9 +20,9 @@ namespace beamcal {
 //
 //   r = W (R^T (R_F t + p_F - p) - m).
 //
-// For the sensor's noise alone C = diag(sigma^2) and W = diag(1 / sigma)
-// (as constructed); robot pose noise makes C full (RobotNoiseCovariance in
-// estimator/calibration_problem.h; SetSqrtInformation).
+// for the sensor's noise C = diag(sigma^2), W = diag(1 / sigma). (Robot pose
+// noise, shared by the located TCPs of one stay of the robot, is whitened on
+// top of this: CorrelatedRowsCost, estimator/calibration_problem.cc.)
 //
 // Parameters: sensor rotation as an Eigen quaternion (x, y, z, w; used with
 // ceres::EigenQuaternionManifold), sensor position p, tool offset t.
@@ -31,9 +31,6 @@ namespace beamcal {
 // compare them with): with y = R_F t + p_F - p and c = R^T y,
 //
 //   dr/dq = W dc/dq (ConjugateRotation),  dr/dp = -W R^T,  dr/dt = W R^T R_F.
-//
-// W is held, not differentiated: the estimator re-whitens at each new
-// estimate (docs/ESTIMATION.md).
 class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
  public:
   TcpPointError(const Eigen::Quaterniond& flange_rotation, const Eigen::Vector3d& flange_position,
@@ -73,20 +70,13 @@ class TcpPointError final : public ceres::SizedCostFunction<3, 4, 3, 3> {
                                              const Eigen::Vector3d& flange_position,
                                              const Eigen::Vector3d& tcp_in_sensor,
                                              const Eigen::Vector3d& sigma);
-  // The whitening from now on (the estimator's re-whitening at a new
-  // estimate; a Ceres problem holding this cost sees it at its next
-  // evaluation).
-  void SetSqrtInformation(const Eigen::Matrix3d& sqrt_information) {
-    sqrt_information_ = sqrt_information;
-  }
-
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 
  private:
   const Eigen::Matrix3d flange_rotation_;
   const Eigen::Vector3d flange_position_;
   const Eigen::Vector3d tcp_in_sensor_;
-  Eigen::Matrix3d sqrt_information_;
+  const Eigen::Matrix3d sqrt_information_;
 };
 
 }  // namespace beamcal

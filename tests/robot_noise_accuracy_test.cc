@@ -48,6 +48,59 @@ TEST(RobotNoiseAccuracyTest, DeclaredRobotNoiseIsEfficientAndConsistent) {
   EXPECT_NEAR(a.mean_nees, 9.0, 0.15 * 9.0);
 }
 
+// The same with the raw edges (joint-edges): the paper's procedure on
+// random cells, the robot at 0.02 mm and 0.005 deg, sigma_edge 0.01 mm. The
+// edges of one locate share its pose's error (whitened together); the bound
+// is each session's at its truth with the robot's noise. Standard errors as
+// above (the NEES's dof are those of the 9 unknowns).
+TEST(RobotNoiseAccuracyTest, DeclaredRobotNoiseWithEdgesIsEfficientAndConsistent) {
+  constexpr int kTrials = 1000;
+  double ratio = 0.0, nees = 0.0, sum_sq = 0.0, sum_bound = 0.0;
+  int sessions = 0;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    SimulationOptions o;
+    o.scenario = "random";
+    o.seed = 5000 + trial;
+    o.cell.robot_repeatability_mm = 0.02;
+    o.cell.robot_repeatability_deg = 0.005;
+    const StatusOr<SimulationRun> run = Simulate(o);
+    ASSERT_TRUE(run.ok() && run->procedure.status.ok());
+    const Session& session = run->trial.session;
+    const CalibrationParameters truth = TruthOf(session);
+    JointEstimatorOptions edges;
+    edges.measurements = MeasurementKind::kEdges;
+    JointEstimate details;
+    const StatusOr<CalibrationResult> r = EstimateJoint(session, edges, &details);
+    EXPECT_TRUE(r.ok()) << "trial " << trial << ": " << r.status().message();
+    if (!r.ok()) continue;
+    ProblemOptions problem = ProblemOptions::WithNoiseOf(session);
+    problem.measurements = MeasurementKind::kEdges;
+    const StatusOr<CramerRaoBound> bound = ComputeCramerRaoBound(session, truth, problem);
+    ASSERT_TRUE(bound.ok());
+    const Eigen::Vector3d dt = details.parameters.tcp_in_flange[0] - truth.tcp_in_flange[0];
+    const double bound_trace = bound->ToolCovariance(session.tools[0].name).trace();
+    ratio += dt.squaredNorm() / bound_trace;
+    sum_sq += dt.squaredNorm();
+    sum_bound += bound_trace;
+    Eigen::Matrix<double, 9, 1> e;
+    e << LogSO3(details.parameters.base_from_sensor.RotationMatrix() *
+                truth.base_from_sensor.RotationMatrix().transpose()),
+        details.parameters.base_from_sensor.translation - truth.base_from_sensor.translation, dt;
+    const double session_nees = e.dot(details.covariance.topLeftCorner<9, 9>().ldlt().solve(e));
+    nees += session_nees;
+    ++sessions;
+  }
+  ratio /= sessions;
+  nees /= sessions;
+  std::printf(
+      "robot noise, edges: %d sessions, tool RMSE %.5f mm, bound %.5f mm, mean |dt|^2/CRLB "
+      "%.4f, mean NEES %.3f (9 dof)\n",
+      sessions, std::sqrt(sum_sq / sessions), std::sqrt(sum_bound / sessions), ratio, nees);
+  EXPECT_EQ(sessions, kTrials);
+  EXPECT_NEAR(ratio, 1.0, 0.05);
+  EXPECT_NEAR(nees, 9.0, 0.15 * 9.0);
+}
+
 // The predicted precision of the paper's plan on the paper's cell with the
 // robot at 0.02 mm and 0.005 deg (the Cramer-Rao bound of its nominal run,
 // exact moves, robot noise declared) against the spread of the estimate over

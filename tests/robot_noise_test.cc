@@ -5,6 +5,7 @@
 
 #include "bench/simulation.h"
 #include "estimator/calibration_problem.h"
+#include "estimator/covariance.h"
 #include "estimator/joint_estimator.h"
 #include "sim/scenario.h"
 #include "tests/synthetic.h"
@@ -59,13 +60,13 @@ TEST(RobotNoiseTest, PointBlockWhitensWithTheTotalCovariance) {
   const double across = std::pow(0.005 * kDegToRad * 300.0, 2);
   const Eigen::Vector3d variance = Eigen::Vector3d(sp2, sp2 + across, sp2 + across) +
                                    Eigen::Vector3d(0.004, 0.005, 0.007).cwiseAbs2();
-  const Eigen::Matrix3d& l = problem.blocks()[0].sqrt_covariance;
-  EXPECT_LT((l * l.transpose() - Eigen::Matrix3d(variance.asDiagonal())).norm(), 1e-15);
+  // C is diagonal here, so is its Cholesky factor: r = d / sqrt(C) per axis.
   const Eigen::VectorXd r = problem.BlockResiduals()[0];
+  EXPECT_THAT(Eigen::Vector3d(r), VectorNear(d.cwiseQuotient(variance.cwiseSqrt()), 1e-9));
   EXPECT_NEAR(r.squaredNorm(), d.cwiseAbs2().cwiseQuotient(variance).sum(), 1e-9);
 }
 
-// Consecutive located TCPs at one logged pose of one tool are one stay of
+// Consecutive observations at one logged pose of one tool are one stay of
 // the robot: they share its error. A pose met again after another, a
 // different tool or different robot noise start a new stay.
 TEST(RobotNoiseTest, StaysAreRunsOfOneLoggedPose) {
@@ -88,10 +89,7 @@ TEST(RobotNoiseTest, StaysAreRunsOfOneLoggedPose) {
     if (row.robot) o.robot = RobotNoise{0.02, 0.005};
     session.observations.push_back(o);
   }
-  std::vector<bool> uses_edges(session.observations.size(), false);
-  EXPECT_EQ(StayLengths(session, uses_edges), (std::vector<int>{3, 3, 3, 1, 1, 1, 2, 2}));
-  uses_edges[1] = true;  // An observation of edges is no located TCP of the stay.
-  EXPECT_EQ(StayLengths(session, uses_edges), (std::vector<int>{1, 1, 1, 1, 1, 1, 2, 2}));
+  EXPECT_EQ(StayLengths(session), (std::vector<int>{3, 3, 3, 1, 1, 1, 2, 2}));
 }
 
 // k located TCPs of one stay carry the information of their mean, whose
@@ -229,27 +227,36 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseIsRefusedNamingIt) {
   }
 }
 
-// The edges of one locate share its pose's robot error, which residuals of
-// one edge each cannot carry: an estimate from them is refused, not answered
-// with an overconfident covariance; the located TCPs of the same session are
-// answered.
-TEST(RobotNoiseTest, EdgesWithRobotNoiseAreRefusedAndPointsAnswered) {
+// The edges of one locate share its pose's robot error (whitened together,
+// robot_group_test.cc): an estimate from them is answered, and its reported
+// sigma of the tool is above the one that takes the robot as exact.
+TEST(RobotNoiseTest, EdgesWithRobotNoiseCarryItInTheirCovariance) {
   SimulationOptions o;
   o.cell.robot_repeatability_mm = 0.02;
   o.cell.robot_repeatability_deg = 0.005;
   const StatusOr<SimulationRun> run = Simulate(o);
   ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-  const Session& session = run->trial.session;
+  Session session = run->trial.session;
   ASSERT_TRUE(session.robot.has_value());
   JointEstimatorOptions edges;
   edges.measurements = MeasurementKind::kEdges;
-  const StatusOr<CalibrationResult> refused = EstimateJoint(session, edges);
-  ASSERT_FALSE(refused.ok());
-  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidInput);
-  EXPECT_NE(refused.status().message().find("does not model the declared robot pose noise"),
-            std::string::npos)
-      << refused.status().message();
-  EXPECT_TRUE(EstimateJoint(session, JointEstimatorOptions()).ok());
+  edges.initialization = Initialization::kGiven;
+  edges.initial = TruthOf(session);
+  const StatusOr<CalibrationResult> with_robot = EstimateJoint(session, edges);
+  ASSERT_TRUE(with_robot.ok()) << with_robot.status().message();
+  EXPECT_EQ(with_robot->method, "joint-edges");
+  session.robot.reset();
+  // The same fit with the robot taken as exact may be refused as a misfit;
+  // its covariance at the truth is the comparison.
+  ProblemOptions exact_robot = ProblemOptions::WithNoiseOf(session);
+  exact_robot.measurements = MeasurementKind::kEdges;
+  const StatusOr<CramerRaoBound> exact =
+      ComputeCramerRaoBound(session, TruthOf(session), exact_robot);
+  ASSERT_TRUE(exact.ok());
+  const double exact_rmse = exact->ToolRmse(session.tools[0].name);
+  double reported = 0.0;
+  for (const auto& sigma : with_robot->tools[0].sigma) reported += std::pow(*sigma, 2);
+  EXPECT_GT(std::sqrt(reported), exact_rmse);
 }
 
 }  // namespace
