@@ -9,7 +9,7 @@ add_custom_target(beamcal_version
 
 add_executable(beamcal main.cc bench.cc check.cc check_simulation.cc command_line.cc
   demo.cc estimate.cc export.cc flags.cc format_util.cc history.cc output.cc provenance.cc run.cc
-  sim_driver.cc simulate.cc summary.cc validate.cc ${version_source})
+  sim_driver.cc simulate.cc simulate_fixed_beam.cc summary.cc validate.cc ${version_source})
 add_dependencies(beamcal beamcal_version)
 target_link_libraries(beamcal PRIVATE beamcal::core beamcal::export beamcal::estimator beamcal::locate
   beamcal::sim beamcal::motions beamcal::driver

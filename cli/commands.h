@@ -22,6 +22,7 @@ int RunHistory();
 // plan / simulate with --plan=check (cli/check_simulation.cc).
 int RunPlanCheck();
 int RunSimulateCheck();
+int RunSimulateFixedBeam();
 
 // Prints "beamcal: <message>" on stderr and returns the status' exit code.
 int Fail(const Status& status);

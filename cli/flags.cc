@@ -38,6 +38,19 @@ DEFINE_double(robot_mm, 0.0,
               "to it, and the session declares it (its `robot` field).");
 DEFINE_double(robot_deg, 0.0, "Robot rotation repeatability, deg per axis of {B} (as --robot-mm).");
 DEFINE_double(latency_ms, 0.0, "Beam signal delay, ms: edges are reported speed x delay late.");
+DEFINE_string(device, "actuated",
+              "actuated (the paper's sensor with four axes) | fixed-beam (a fork of fixed "
+              "through-beams, the robot passing the tool through them; simulate).");
+DEFINE_double(speed_mm_s, 100.0, "Pass speed of the robot through a fixed-beam unit, mm/s.");
+DEFINE_double(jitter_ms, 0.0, "1-sigma timing jitter of each latch of a fixed-beam unit, ms.");
+DEFINE_double(path_mm, 0.0,
+              "1-sigma path noise (repeatability) of each latched flange position of a "
+              "fixed-beam unit, mm per axis of {B}.");
+DEFINE_int32(fork_beams, 2, "Beams of the simulated fixed-beam fork (2-8).");
+DEFINE_double(fork_angle_deg, 90.0,
+              "Angle between successive beams of the fork, deg (in (0, 180)).");
+DEFINE_double(fork_gap_mm, 0.0,
+              "Height between successive beams of the fork, mm (0: all in one plane).");
 DEFINE_string(result, "", "Result file (beamcal-result) to export.");
 DEFINE_string(to, "json", "kuka | abb | fanuc | yaskawa | ur | json.");
 DEFINE_string(tool, "", "Tool to export (default: the result's first tool).");

@@ -79,6 +79,10 @@ std::string Wrote() {
 }
 
 int RunSimulate() {
+  if (FLAGS_device == "fixed-beam") return RunSimulateFixedBeam();
+  if (FLAGS_device != "actuated")
+    return Fail(Status::InvalidInput("--device: \"" + FLAGS_device +
+                                     "\" is not one of actuated, fixed-beam"));
   if (FLAGS_plan == "check") return RunSimulateCheck();
   StatusOr<SimulationOptions> options = OptionsWritingTo("simulate", "session");
   if (!options.ok()) return Fail(options.status());

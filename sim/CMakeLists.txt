@@ -1,3 +1,3 @@
 beamcal_add_library(sim
-  SOURCES scenario.cc synthetic.cc beam_model.cc simulated_cell.cc
+  SOURCES scenario.cc synthetic.cc beam_model.cc simulated_cell.cc fixed_beam_cell.cc
   DEPS beamcal::core)

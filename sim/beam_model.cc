@@ -5,14 +5,11 @@
 #include <limits>
 
 #include "glog/logging.h"
+#include "sim/bracketing.h"
 
 namespace beamcal {
 namespace {
 
-// Numerical boundaries stop at this relative width (mm, or radians), or
-// where the distance is the radius to kDistanceTolerance (mm).
-constexpr double kRootTolerance = 1e-13;
-constexpr double kDistanceTolerance = 1e-14;
 // The capsule distance at an end of the ball's interval may undercut the
 // ball's by this much before the shank counts as reaching there, mm. It
 // bounds the error of an accepted closed-form edge.
@@ -21,62 +18,6 @@ constexpr double kShankSlack = 1e-9;
 // fine only when every coarse direction is blocked.
 constexpr double kCoarseDirectionStep = 5.0 * kPi / 180.0;
 constexpr double kFineDirectionStep = 0.5 * kPi / 180.0;
-
-// The boundary between a blocked (f <= 0) and a clear (f > 0) parameter, by
-// the Illinois variant of regula falsi: it keeps a bracket like bisection,
-// but on the smooth distance function converges superlinearly (~10
-// evaluations instead of ~50).
-template <typename F>
-double Boundary(const F& f, double blocked, double clear) {
-  double f_blocked = f(blocked), f_clear = f(clear);
-  int kept = 0;  // +1: the clear end was kept last time, -1: the blocked end.
-  for (int i = 0; i < 200; ++i) {
-    if (std::abs(clear - blocked) <= kRootTolerance * std::max(1.0, std::abs(blocked))) break;
-    double x = blocked - f_blocked * (clear - blocked) / (f_clear - f_blocked);
-    if (!(std::abs(x - blocked) < std::abs(clear - blocked) &&
-          std::abs(x - clear) < std::abs(clear - blocked)))
-      x = 0.5 * (blocked + clear);
-    const double fx = f(x);
-    if (std::abs(fx) <= kDistanceTolerance) return x;
-    if (fx <= 0.0) {
-      blocked = x;
-      f_blocked = fx;
-      if (kept == 1) f_clear *= 0.5;
-      kept = 1;
-    } else {
-      clear = x;
-      f_clear = fx;
-      if (kept == -1) f_blocked *= 0.5;
-      kept = -1;
-    }
-  }
-  return 0.5 * (blocked + clear);
-}
-
-// Golden-section search for the minimiser of a convex f on [lo, hi].
-template <typename F>
-double Minimiser(const F& f, double lo, double hi) {
-  constexpr double kInvPhi = 0.6180339887498949;
-  double a = lo, b = hi;
-  double c = b - kInvPhi * (b - a), d = a + kInvPhi * (b - a);
-  double fc = f(c), fd = f(d);
-  while (b - a > kRootTolerance * std::max(1.0, std::abs(a))) {
-    if (fc <= fd) {
-      b = d;
-      d = c;
-      fd = fc;
-      c = b - kInvPhi * (b - a);
-      fc = f(c);
-    } else {
-      a = c;
-      c = d;
-      fc = fd;
-      d = a + kInvPhi * (b - a);
-      fd = f(d);
-    }
-  }
-  return 0.5 * (a + b);
-}
 
 double PointToSegment(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                       const Eigen::Vector3d& b) {
@@ -88,15 +29,11 @@ double PointToSegment(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
 
 // Along a translation the beam line moves parallel to itself, and the
 // distance from a translating line to a convex set is convex in the
-// translation: the blocked set is one interval, found by golden section and
-// two bisections.
+// translation: the blocked set is one interval (sim/bracketing.h).
 template <typename F>
 void NumericLinear(const F& f, double lo, double hi, std::vector<Interval>* out) {
-  const double s = Minimiser(f, lo, hi);
-  if (f(s) > 0.0) return;
-  const double a = f(lo) <= 0.0 ? lo : Boundary(f, s, lo);
-  const double b = f(hi) <= 0.0 ? hi : Boundary(f, s, hi);
-  out->push_back({a, b});
+  Interval blocked;
+  if (ConvexBlockedInterval(f, lo, hi, &blocked.lo, &blocked.hi)) out->push_back(blocked);
 }
 
 // Directions (absolute, in {S}, radians) of the lines through R's origin that

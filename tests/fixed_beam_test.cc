@@ -4,11 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <random>
 
 #include "core/session_io.h"
 #include "estimator/estimate.h"
 #include "residuals/edge_error.h"
 #include "residuals/latched_edge_error.h"
+#include "sim/fixed_beam_cell.h"
 
 namespace beamcal {
 namespace {
@@ -90,8 +92,8 @@ TEST(BeamEdgeErrorTest, GeneralBeamLineByHand) {
 }
 
 // A fixed fork of two beams, the second 6 mm above the first and at 80 deg
-// to it, and a tool moved through them at latched poses: noise-free edges,
-// found by bisection on the residual itself (distance minus radius).
+// to it, out of its plane; noise-free sessions of the simulated unit
+// (sim/fixed_beam_cell.h), which finds each edge from the geometry.
 struct Fork {
   Pose base_from_sensor =
       Pose(Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.1, -0.2, 1.0).normalized())),
@@ -109,53 +111,19 @@ struct Fork {
     beams = {a, b};
   }
 
-  // distance - radius of beam k at the flange pose `flange` (no latency).
-  double Miss(int k, const Pose& flange) const {
-    Pose in_sensor = base_from_sensor.Inverse() * flange;
-    std::unique_ptr<ceres::CostFunction> cost(LatchedEdgeError::Create(
-        in_sensor, Eigen::Vector3d::Zero(), SensorAxes{}, beams[k], 0.0, 1.0));
-    const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, latency = 0.0;
-    const double* parameters[] = {q, p, tcp_in_flange.data(), &radius, &latency};
-    double r = 0.0;
-    cost->Evaluate(parameters, &r, nullptr);
-    return r;
-  }
-
-  // One straight pass of the flange at `speed` (mm/s) from the pose putting
-  // the TCP at `from_S` to the one putting it at `to_S` (in {S}): each beam
-  // transition with the latched pose (late by the latency) and velocity.
-  Observation Pass(const std::string& id, const Eigen::Quaterniond& rotation,
-                   const Eigen::Vector3d& from_S, const Eigen::Vector3d& to_S, double speed) const {
-    const Pose start = FlangeForTcp(base_from_sensor, rotation, tcp_in_flange, from_S);
-    const Eigen::Vector3d along = base_from_sensor.rotation * (to_S - from_S);
-    const double length = along.norm();
-    const Eigen::Vector3d velocity = speed * along / length;
-    auto at = [&](double s) { return Pose(rotation, start.translation + s * along / length); };
-    Observation o;
-    o.id = id;
-    o.tool = "pin";
-    o.has_flange = false;
-    constexpr int kSteps = 400;
-    for (int k = 0; k < static_cast<int>(beams.size()); ++k) {
-      for (int i = 0; i < kSteps; ++i) {
-        double a = length * i / kSteps, b = length * (i + 1) / kSteps;
-        const bool blocked_a = Miss(k, at(a)) < 0.0, blocked_b = Miss(k, at(b)) < 0.0;
-        if (blocked_a == blocked_b) continue;
-        for (int n = 0; n < 100; ++n) {
-          const double m = 0.5 * (a + b);
-          ((Miss(k, at(m)) < 0.0) == blocked_a ? a : b) = m;
-        }
-        Edge e;
-        e.beam = k;
-        e.blocked = blocked_b;
-        e.base_from_flange =
-            Pose(rotation, at(0.5 * (a + b)).translation + velocity * (latency_ms * 1e-3));
-        e.flange_velocity = velocity;
-        o.edges.push_back(e);
-      }
-    }
-    o.base_from_flange = *o.edges.front().base_from_flange;
-    return o;
+  Scenario MakeScenario() const {
+    Scenario scenario;
+    scenario.sensor.beams_deg.clear();
+    scenario.sensor.beams = beams;
+    scenario.sensor.has_travel = false;
+    scenario.sensor.sigma_edge = kSigma;
+    scenario.base_from_sensor = base_from_sensor;
+    ToolTruth pin;
+    pin.name = "pin";
+    pin.radius = radius;
+    pin.tcp_in_flange = tcp_in_flange;
+    scenario.tools = {pin};
+    return scenario;
   }
 
   // The search pattern: across both beams at two heights above the tip, in
@@ -164,44 +132,19 @@ struct Fork {
   // With one_way, every pass across the beams in +x at 100 mm/s and no tip
   // search: a latency then shifts every edge alike, as the sensor position.
   Session MakeSession(bool one_way = false) const {
-    Session s;
-    s.sensor.beams_deg.clear();
-    s.sensor.beams = beams;
-    s.sensor.has_travel = false;
-    s.sensor.sigma_edge = kSigma;
-    s.tools.push_back(Tool{"pin", radius, std::nullopt});
-    const Eigen::Quaterniond down = base_from_sensor.rotation * Eigen::Quaterniond(0, 1, 0, 0);
-    int id = 0;
-    for (const Eigen::Vector3d& tilt :
-         {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.35, 0, 0), Eigen::Vector3d(0, -0.35, 0.8),
-          Eigen::Vector3d(-0.25, 0.25, 2.0)}) {
-      const Eigen::Quaterniond rotation =
-          Eigen::Quaterniond(Eigen::AngleAxisd(tilt.norm(), tilt.norm() > 0
-                                                                ? Eigen::Vector3d(tilt.normalized())
-                                                                : Eigen::Vector3d::UnitZ())) *
-          down;
-      for (double depth : {8.0, 20.0}) {
-        for (double y : {-3.0, 4.0}) {
-          const double speed = one_way ? 100.0 : y < 0 ? 50.0 : 200.0;
-          const Eigen::Vector3d a(-25.0, y, -depth), b(25.0, y, -depth);
-          s.observations.push_back(Pass("x" + std::to_string(id++), rotation, a, b, speed));
-          if (!one_way)
-            s.observations.push_back(Pass("x" + std::to_string(id++), rotation, b, a, speed));
-        }
-      }
-      if (one_way) continue;
-      // Up along the tool axis from 15 mm below the plane at the crossing.
-      const Eigen::Vector3d axis_S =
-          base_from_sensor.rotation.conjugate() * (rotation * -Eigen::Vector3d::UnitZ());
-      const Eigen::Vector3d tip(0.5, -0.5, 0.0);
-      s.observations.push_back(Pass("z" + std::to_string(id++), rotation, tip - 15.0 * axis_S,
-                                    tip + 15.0 * axis_S, 100.0));
-    }
-    Truth truth;
-    truth.base_from_sensor = base_from_sensor;
-    truth.tcp_in_flange = {{"pin", tcp_in_flange}};
-    s.truth = truth;
-    return s;
+    FixedBeamCellOptions options;
+    options.latency_ms = latency_ms;
+    std::mt19937_64 rng(1);
+    StatusOr<std::unique_ptr<FixedBeamCell>> cell =
+        FixedBeamCell::Create(MakeScenario(), options, &rng);
+    EXPECT_TRUE(cell.ok()) << cell.status().message();
+    SearchPattern pattern;
+    pattern.speeds_mm_s = one_way ? std::vector<double>{100.0} : std::vector<double>{50.0, 200.0};
+    pattern.two_way = !one_way;
+    pattern.tip_travel_mm = one_way ? 0.0 : 15.0;
+    StatusOr<Session> session = RunSearchPattern(pattern, cell->get());
+    EXPECT_TRUE(session.ok()) << session.status().message();
+    return *session;
   }
 };
 

@@ -1,0 +1,113 @@
+// beamcal simulate --device=fixed-beam ... --out=FILE: the search pattern of
+// a simulated fixed-beam unit (sim/fixed_beam_cell.h).
+#include <cmath>
+#include <iostream>
+#include <random>
+#include <string>
+
+#include "cli/commands.h"
+#include "cli/flags.h"
+#include "cli/format_util.h"
+#include "cli/output.h"
+#include "core/session_io.h"
+#include "core/text.h"
+#include "gflags/gflags.h"
+#include "sim/fixed_beam_cell.h"
+
+namespace beamcal::cli {
+namespace {
+
+Status InRange(const char* flag, double v, double min, double max, const char* unit) {
+  if (v >= min && v <= max) return Status::Ok();
+  return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) + " is not in [" +
+                              FormatNumber("%g", min) + ", " + FormatNumber("%g", max) + "] " +
+                              unit);
+}
+
+// The actuated sensor's flags that mean nothing for a fixed-beam unit.
+Status RefuseActuatedFlags() {
+  for (const char* name : {"plan", "target_mm", "two_way", "spurious", "robot_mm", "robot_deg",
+                           "calibration", "tool_shift", "sensor_shift"}) {
+    gflags::CommandLineFlagInfo info;
+    if (gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default) {
+      std::string flag = name;
+      for (char& c : flag)
+        if (c == '_') c = '-';
+      return Status::InvalidInput("--" + flag +
+                                  " is for the actuated sensor, not --device=fixed-beam (its "
+                                  "noise: --jitter-ms, --path-mm)");
+    }
+  }
+  return Status::Ok();
+}
+
+struct FixedBeamRun {
+  ForkGeometry fork;
+  FixedBeamCellOptions cell;
+  SearchPattern pattern;
+};
+
+StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
+  BEAMCAL_RETURN_IF_ERROR(RefuseActuatedFlags());
+  if (FLAGS_scenario != "paper" && FLAGS_scenario != "random")
+    return Status::InvalidInput("--scenario: \"" + FLAGS_scenario +
+                                "\" is not one of paper, random");
+  BEAMCAL_RETURN_IF_ERROR(InRange("--sigma-edge", FLAGS_sigma_edge, 0.0, 1.0, "mm"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--beam-width", FLAGS_beam_width, 0.0, 10.0, "mm"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--latency-ms", FLAGS_latency_ms, 0.0, 1000.0, "ms"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--jitter-ms", FLAGS_jitter_ms, 0.0, 100.0, "ms"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--path-mm", FLAGS_path_mm, 0.0, 5.0, "mm"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--fork-beams", FLAGS_fork_beams, 2, 8, "beams"));
+  BEAMCAL_RETURN_IF_ERROR(InRange("--fork-gap-mm", FLAGS_fork_gap_mm, 0.0, 50.0, "mm"));
+  if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
+    return Status::InvalidInput("--speed-mm-s: " + FormatNumber("%g", FLAGS_speed_mm_s) +
+                                " is not in (0, 2000] mm/s");
+  if (!(FLAGS_fork_angle_deg > 0.0 && FLAGS_fork_angle_deg < 180.0))
+    return Status::InvalidInput("--fork-angle-deg: " + FormatNumber("%g", FLAGS_fork_angle_deg) +
+                                " is not in (0, 180) deg");
+  FixedBeamRun run;
+  run.fork.beams = FLAGS_fork_beams;
+  run.fork.angle_deg = FLAGS_fork_angle_deg;
+  run.fork.plane_gap_mm = FLAGS_fork_gap_mm;
+  run.fork.beam_width = FLAGS_beam_width;
+  run.fork.sigma_edge = FLAGS_sigma_edge;
+  run.cell.latency_ms = FLAGS_latency_ms;
+  run.cell.jitter_ms = FLAGS_jitter_ms;
+  run.cell.path_mm = FLAGS_path_mm;
+  run.pattern.speeds_mm_s = {FLAGS_speed_mm_s};
+  return run;
+}
+
+}  // namespace
+
+int RunSimulateFixedBeam() {
+  if (FLAGS_out.empty())
+    return Fail(Status::InvalidInput("simulate needs --out=FILE for the session"));
+  StatusOr<FixedBeamRun> run = FixedBeamRunFromFlags();
+  if (!run.ok()) return Fail(run.status());
+  const Status out = CheckOut(FLAGS_out);
+  if (!out.ok()) return Fail(out);
+  std::mt19937_64 rng(FLAGS_seed);
+  const Scenario scenario =
+      FLAGS_scenario == "random" ? RandomForkScenario(run->fork, &rng) : ForkScenario(run->fork);
+  StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);
+  if (!cell.ok()) return Fail(cell.status());
+  const StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());
+  if (!session.ok()) return Fail(session.status());
+  const StatusOr<std::string> text = SessionToJson(*session);
+  if (!text.ok()) return Fail(text.status());
+  const Status written = WriteOut(FLAGS_out, *text);
+  if (!written.ok()) return Fail(written);
+  int edges = 0;
+  for (const Observation& o : session->observations) edges += static_cast<int>(o.edges.size());
+  (IsStdout(FLAGS_out) ? std::cerr : std::cout)
+      << "simulated a fixed-beam unit (" << scenario.name << ", " << FLAGS_fork_beams
+      << " beams, seed " << FLAGS_seed << ") with the search pattern at "
+      << Fixed(FLAGS_speed_mm_s, 0) << " mm/s: " << session->observations.size() << " passes, "
+      << edges << " edges, cycle time " << Fixed((*cell)->ElapsedSeconds(), 1) << " s\n"
+      << (IsStdout(FLAGS_out) ? std::string("wrote it to standard output") : "wrote " + FLAGS_out)
+      << "\n";
+  return 0;
+}
+
+}  // namespace beamcal::cli
