@@ -5,7 +5,10 @@ DEFINE_string(out, "",
               "Output file, '-' for standard output. Written atomically (never half), "
               "through a symbolic link to its target, never over anything but a regular file; "
               "nothing is written unless the command succeeds.");
-DEFINE_string(method, "joint", "joint | joint-edges | closed-form | closed-form-hyper | linear.");
+DEFINE_string(
+    method, "joint",
+    "joint | joint-edges | closed-form | closed-form-hyper | linear | classic (fixed-beam "
+    "units).");
 DEFINE_string(loss, "huber",
               "Robust loss used to find outliers: none | huber | cauchy. The final "
               "estimate is plain least squares on the inliers.");

@@ -9,6 +9,7 @@ beamcal_add_library(estimator
     covariance.cc
     edge_points.cc
     fit_report.cc
+    fixed_beam_classic.cc
     estimate.cc
     joint_estimator.cc
     joint_estimator_stages.cc

@@ -6,6 +6,8 @@
 #include "estimator/closed_form.h"
 #include "estimator/covariance.h"
 #include "estimator/fit_report.h"
+#include "estimator/fixed_beam_classic.h"
+#include "estimator/joint_estimator_stages.h"
 #include "estimator/observability.h"
 
 namespace beamcal {
@@ -22,16 +24,19 @@ const char* MethodName(Method method) {
       return "closed-form-hyper";
     case Method::kLinear:
       return "linear";
+    case Method::kClassic:
+      return "classic";
   }
   return "";
 }
 
 StatusOr<Method> ParseMethod(const std::string& name) {
   for (Method m : {Method::kJoint, Method::kJointEdges, Method::kClosedForm,
-                   Method::kClosedFormHyper, Method::kLinear})
+                   Method::kClosedFormHyper, Method::kLinear, Method::kClassic})
     if (name == MethodName(m)) return m;
-  return Status::InvalidInput("unknown method \"" + name +
-                              "\" (joint, joint-edges, closed-form, closed-form-hyper, linear)");
+  return Status::InvalidInput(
+      "unknown method \"" + name +
+      "\" (joint, joint-edges, closed-form, closed-form-hyper, linear, classic)");
 }
 
 namespace {
@@ -130,16 +135,6 @@ StatusOr<CalibrationResult> LinearResult(const Session& session,
   return finished;
 }
 
-// The closed form's result as parameters of the joint problem.
-CalibrationParameters ParametersOf(const Session& session, const CalibrationResult& result) {
-  CalibrationParameters x = CalibrationParameters::FromSession(session);
-  x.base_from_sensor = result.base_from_sensor;
-  for (const ToolResult& t : result.tools)
-    if (const Tool* tool = session.FindTool(t.name))
-      x.tcp_in_flange[tool - session.tools.data()] = t.offset;
-  return x;
-}
-
 StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateOptions& options,
                                          ClosedFormStages* stages) {
   BEAMCAL_RETURN_IF_ERROR(options.Check());
@@ -163,11 +158,17 @@ StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateO
                                     " (the closed forms need the paper's sequence of motions; "
                                     "methods joint and linear take any)");
       if (!result.ok()) return result.status();
-      const CalibrationParameters x = ParametersOf(session, *result);
+      const CalibrationParameters x = ParametersFrom(session, *result);
       return FinishAlgebraic(session, x, options, std::move(*result));
     }
     case Method::kLinear:
       return LinearResult(session, options);
+    case Method::kClassic: {
+      StatusOr<CalibrationResult> result = EstimateFixedBeamClassic(session);
+      if (!result.ok()) return result.status();
+      const CalibrationParameters x = ParametersFrom(session, *result);
+      return FinishAlgebraic(session, x, options, std::move(*result));
+    }
   }
   return Status::InvalidInput("unknown method");
 }

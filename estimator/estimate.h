@@ -19,9 +19,11 @@ enum class Method {
   kClosedForm,       // The paper's stages with the Kasa fit, as the paper.
   kClosedFormHyper,  // The paper's stages with the Hyper fit.
   kLinear,           // The algebraic initializer on its own.
+  kClassic,          // Fixed-beam units: the classic method (fixed_beam_classic.h).
 };
 
-// FORMAT.md's method names: joint, joint-edges, closed-form, closed-form-hyper, linear.
+// FORMAT.md's method names: joint, joint-edges, closed-form, closed-form-hyper, linear;
+// and classic.
 const char* MethodName(Method method);
 StatusOr<Method> ParseMethod(const std::string& name);
 

@@ -9,6 +9,7 @@
 #include "estimator/closed_form.h"
 #include "estimator/covariance.h"
 #include "estimator/fit_report.h"
+#include "estimator/fixed_beam_classic.h"
 #include "glog/logging.h"
 
 namespace beamcal {
@@ -223,6 +224,22 @@ Session LocatedPointsSession(const Session& session) {
   return points;
 }
 
+CalibrationParameters ParametersFrom(const Session& session, const CalibrationResult& estimate) {
+  CalibrationParameters p = CalibrationParameters::FromSession(session);
+  p.base_from_sensor = estimate.base_from_sensor;
+  for (const ToolResult& t : estimate.tools)
+    for (size_t k = 0; k < session.tools.size(); ++k)
+      if (session.tools[k].name == t.name && !session.tools[k].offset)
+        p.tcp_in_flange[k] = t.offset;
+  return p;
+}
+
+bool AnyLocated(const Session& session) {
+  for (const Observation& o : session.observations)
+    if (o.tcp_in_sensor) return true;
+  return false;
+}
+
 StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
                                                     const Session& with_points,
                                                     const JointEstimatorOptions& options,
@@ -231,19 +248,22 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
     *method = "given";
     return *options.initial;
   }
+  // A fixed-beam session of latched edges alone locates no TCP for the
+  // closed form or the linear start: its own classic method starts it.
+  if (options.initialization == Initialization::kAuto && HasLatchedEdges(session) &&
+      !AnyLocated(session)) {
+    StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(session);
+    if (!classic.ok()) return classic.status();
+    *method = "classic";
+    return ParametersFrom(session, *classic);
+  }
   Status closed_form_status;
   if (options.initialization == Initialization::kAuto ||
       options.initialization == Initialization::kClosedForm) {
     StatusOr<CalibrationResult> closed_form = EstimateClosedForm(with_points, ClosedFormOptions());
     if (closed_form.ok()) {
-      CalibrationParameters p = CalibrationParameters::FromSession(session);
-      p.base_from_sensor = closed_form->base_from_sensor;
-      for (const ToolResult& t : closed_form->tools)
-        for (size_t k = 0; k < session.tools.size(); ++k)
-          if (session.tools[k].name == t.name && !session.tools[k].offset)
-            p.tcp_in_flange[k] = t.offset;
       *method = "closed-form";
-      return p;
+      return ParametersFrom(session, *closed_form);
     }
     if (options.initialization == Initialization::kClosedForm) return closed_form.status();
     closed_form_status = closed_form.status();
@@ -328,12 +348,6 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
   JointEstimate& est = state->estimate;
   StatusOr<CalibrationParameters> initial = InitialEstimateFrom(
       session, state->points ? *state->points : session, options, &est.initialization);
-  if (!initial.ok() && HasLatchedEdges(session))
-    return Status(initial.status().code(),
-                  initial.status().message() +
-                      "; edges latched while the robot moved (a fixed-beam unit) locate no TCP to "
-                      "start from, and no initializer of this version starts from them alone: add "
-                      "located TCPs (tcp_S) or start the joint estimate from a given one");
   if (!initial.ok()) return initial.status();
   // Ceres refuses (aborts on) a parameter block that is not finite.
   if (!initial->AllFinite())

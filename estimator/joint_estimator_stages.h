@@ -111,13 +111,21 @@ bool HasLatchedVelocities(const Session& session);
 // Every observation has a located TCP.
 bool AllLocated(const Session& session);
 
+// Some observation has a located TCP.
+bool AnyLocated(const Session& session);
+
+// An algebraic estimate as the joint problem's start: its sensor pose and
+// the offsets of the tools the session does not give.
+CalibrationParameters ParametersFrom(const Session& session, const CalibrationResult& estimate);
+
 // The session's located TCPs (fitted to the edges where an observation has
 // none) without the edges.
 Session LocatedPointsSession(const Session& session);
 
 // InitialEstimate() on `with_points`: the session's located TCPs, so that both
 // algebraic methods see points (the session itself when every observation has
-// one).
+// one). A session of latched edges alone (a fixed-beam unit) starts from the
+// classic method (fixed_beam_classic.h) instead.
 StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
                                                     const Session& with_points,
                                                     const JointEstimatorOptions& options,

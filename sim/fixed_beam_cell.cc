@@ -68,6 +68,12 @@ Scenario RandomForkScenario(const ForkGeometry& fork, std::mt19937_64* rng) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   auto uniform = [&](double lo, double hi) { return lo + (hi - lo) * unit(*rng); };
   Scenario s = RandomScenario(rng);  // For the sensor's pose.
+  // The frame a symmetric fork's lines give up to a half turn about z is
+  // the one whose x is along x of {B} (the classic method's convention).
+  if ((s.base_from_sensor.rotation * Eigen::Vector3d::UnitX()).x() < 0.0)
+    s.base_from_sensor.rotation =
+        s.base_from_sensor.rotation *
+        Eigen::Quaterniond(Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitZ()));
   s.name = "random-fork";
   s.sensor = ForkSensor(fork);
   const double length = uniform(100.0, 300.0);

@@ -40,8 +40,11 @@ struct ForkGeometry {
 // 160 mm offset leaning off the flange axis, the fork's beams; no travel.
 Scenario ForkScenario(const ForkGeometry& fork);
 
-// A random fork cell: the sensor placed and turned as RandomScenario's, a
-// tool 100-300 mm long leaning up to 20 deg, radius 0.5-3 mm.
+// A random fork cell: the sensor placed and turned as RandomScenario's but
+// with x of {S} within 90 deg of x of {B} (a fork symmetric under a half
+// turn about z determines its frame only up to it; the classic method takes
+// that convention), a tool 100-300 mm long leaning up to 20 deg, radius
+// 0.5-3 mm.
 Scenario RandomForkScenario(const ForkGeometry& fork, std::mt19937_64* rng);
 
 struct FixedBeamCellOptions {

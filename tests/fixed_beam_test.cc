@@ -3,11 +3,14 @@
 // latency known or estimated.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <memory>
 #include <random>
+#include <tuple>
 
 #include "core/session_io.h"
 #include "estimator/estimate.h"
+#include "estimator/fixed_beam_classic.h"
 #include "residuals/edge_error.h"
 #include "residuals/latched_edge_error.h"
 #include "sim/fixed_beam_cell.h"
@@ -245,6 +248,172 @@ TEST(FixedBeamTest, EstimatingTheLatencyNeedsAVelocityOtherThanZero) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
   EXPECT_NE(r.status().message().find("flange_velocity other than zero"), std::string::npos)
+      << r.status().message();
+}
+
+// The classic method and the joint estimate from it, on noise-free sessions
+// of the simulated unit: no start given.
+Session SimulatedFork(const Scenario& scenario, double latency_ms, const SearchPattern& pattern) {
+  FixedBeamCellOptions options;
+  options.latency_ms = latency_ms;
+  std::mt19937_64 rng(1);
+  StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, options, &rng);
+  EXPECT_TRUE(cell.ok()) << cell.status().message();
+  StatusOr<Session> session = RunSearchPattern(pattern, cell->get());
+  EXPECT_TRUE(session.ok()) << session.status().message();
+  return *session;
+}
+
+void ExpectExactWithoutObservability(const CalibrationResult& r) {
+  ASSERT_TRUE(r.truth_error.has_value());
+  EXPECT_LT(r.truth_error->tool_offset_mm[0].second.norm(), kExactMm);
+  EXPECT_LT(r.truth_error->sensor_p_mm, kExactMm);
+  EXPECT_LT(r.truth_error->sensor_rot_deg, 1e-6);
+}
+
+EstimateOptions WithMethod(Method method) {
+  EstimateOptions options;
+  options.method = method;
+  return options;
+}
+
+// Forks of 2-4 beams, at right and other angles, in one plane and in
+// several; random sensors and tools.
+std::vector<Scenario> ForkCells() {
+  std::vector<Scenario> cells;
+  const Fork fork;
+  cells.push_back(fork.MakeScenario());
+  const struct {
+    int beams;
+    double angle_deg, gap_mm;
+  } forks[] = {{2, 90.0, 0.0}, {2, 60.0, 5.0}, {3, 55.0, 0.0}, {4, 40.0, 3.0}};
+  std::mt19937_64 rng(11);
+  for (const auto& f : forks) {
+    ForkGeometry geometry;
+    geometry.beams = f.beams;
+    geometry.angle_deg = f.angle_deg;
+    geometry.plane_gap_mm = f.gap_mm;
+    geometry.sigma_edge = kSigma;
+    Scenario s = RandomForkScenario(geometry, &rng);
+    cells.push_back(s);
+  }
+  return cells;
+}
+
+TEST(FixedBeamClassicTest, RecoversNoiseFreeForksExactly) {
+  for (const Scenario& cell : ForkCells()) {
+    SCOPED_TRACE(cell.name + " with " + std::to_string(cell.sensor.NumBeams()) + " beams");
+    const Session s = SimulatedFork(cell, 0.0, SearchPattern());
+    const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    EXPECT_EQ(r->method, "classic");
+    ExpectExactWithoutObservability(*r);
+  }
+}
+
+TEST(FixedBeamClassicTest, JointStartsFromItAndRecoversTheLatency) {
+  for (const Scenario& cell : ForkCells()) {
+    SCOPED_TRACE(cell.name + " with " + std::to_string(cell.sensor.NumBeams()) + " beams");
+    const Session s = SimulatedFork(cell, 3.0, SearchPattern());
+    EstimateOptions options = WithMethod(Method::kJoint);
+    options.joint.estimate_latency = true;
+    const StatusOr<CalibrationResult> r = Estimate(s, options);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ExpectExact(*r);
+    ASSERT_TRUE(r->sensor_latency_ms.has_value());
+    EXPECT_NEAR(*r->sensor_latency_ms, 3.0, 1e-6);
+  }
+}
+
+// A known latency is corrected before the crossings are paired: exact again.
+TEST(FixedBeamClassicTest, CorrectsAKnownLatency) {
+  const Fork fork;
+  Session s = SimulatedFork(fork.MakeScenario(), fork.latency_ms, SearchPattern());
+  s.sensor.latency_ms = fork.latency_ms;
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExactWithoutObservability(*r);
+}
+
+// The pairs come from the edges' states and positions along the path, not
+// from the order they are written in.
+TEST(FixedBeamClassicTest, PairsEdgesWrittenInAnyOrder) {
+  const Fork fork;
+  Session s = SimulatedFork(fork.MakeScenario(), 0.0, SearchPattern());
+  const FixedBeamEdges before = PairLatchedEdges(s, FixedBeamClassicOptions());
+  std::mt19937_64 rng(5);
+  for (Observation& o : s.observations) std::shuffle(o.edges.begin(), o.edges.end(), rng);
+  const FixedBeamEdges after = PairLatchedEdges(s, FixedBeamClassicOptions());
+  EXPECT_EQ(after.crossings.size(), before.crossings.size());
+  EXPECT_EQ(after.unpaired.size(), before.unpaired.size());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExactWithoutObservability(*r);
+}
+
+// By hand: a pass blocked at flange x = 1 and cleared at x = 3 (latched 0.2
+// mm late at 100 mm/s with 2 ms known) crosses at x = 2; a clear edge of
+// another beam with no entry is unpaired.
+TEST(FixedBeamClassicTest, CrossingCentreByHand) {
+  Session s;
+  s.sensor.beams_deg.clear();
+  s.sensor.beams = {BeamLine(), BeamLine()};
+  s.sensor.has_travel = false;
+  s.sensor.latency_ms = 2.0;
+  s.tools.push_back(Tool{"pin", 1.0, std::nullopt});
+  Observation o;
+  o.id = "p0";
+  o.tool = "pin";
+  o.has_flange = false;
+  for (const auto& [beam, blocked, x] :
+       {std::tuple<int, bool, double>{0, false, 3.2}, {1, false, 0.5}, {0, true, 1.2}}) {
+    Edge e;
+    e.beam = beam;
+    e.blocked = blocked;
+    e.base_from_flange = Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(x, 0.0, 0.0));
+    e.flange_velocity = Eigen::Vector3d(100.0, 0.0, 0.0);
+    o.edges.push_back(e);
+  }
+  s.observations.push_back(o);
+  const FixedBeamEdges edges = PairLatchedEdges(s, FixedBeamClassicOptions());
+  ASSERT_EQ(edges.crossings.size(), 1u);
+  EXPECT_EQ(edges.crossings[0].beam, 0);
+  EXPECT_NEAR(edges.crossings[0].centre.x(), 2.0, 1e-12);
+  ASSERT_EQ(edges.unpaired.size(), 1u);
+  EXPECT_EQ(edges.unpaired[0].beam, 1);
+  EXPECT_NEAR(edges.unpaired[0].base_from_flange.translation.x(), 0.3, 1e-12);
+}
+
+// What the crossings cannot determine is exit 3, named.
+TEST(FixedBeamClassicTest, NamesWhatTheCrossingsLeaveUndetermined) {
+  const Fork fork;
+  SearchPattern one_orientation;
+  one_orientation.shanks_in_sensor = {{0.0, 0.0, 1.0}};
+  one_orientation.spins_deg = {0.0};
+  SearchPattern no_tip;
+  no_tip.tip_travel_mm = 0.0;
+  const struct {
+    SearchPattern pattern;
+    const char* words;
+  } cases[] = {{one_orientation, "two or more flange orientations"},
+               {no_tip, "its length along the axis is undetermined"}};
+  for (const auto& c : cases) {
+    const Session s = SimulatedFork(fork.MakeScenario(), 0.0, c.pattern);
+    for (Method method : {Method::kClassic, Method::kJoint}) {
+      const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(method));
+      ASSERT_FALSE(r.ok());
+      EXPECT_EQ(r.status().code(), StatusCode::kUnobservable);
+      EXPECT_NE(r.status().message().find(c.words), std::string::npos) << r.status().message();
+    }
+  }
+  // One beam alone: no sensor frame.
+  Scenario single = fork.MakeScenario();
+  single.sensor.beams.resize(1);
+  const Session s = SimulatedFork(single, 0.0, SearchPattern());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kUnobservable);
+  EXPECT_NE(r.status().message().find("two beams that are not parallel"), std::string::npos)
       << r.status().message();
 }
 

@@ -1,0 +1,62 @@
+// End to end: beamcal simulate --device=fixed-beam and estimate of what it
+// wrote (joint from the classic start, the latency estimated; classic).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "core/result_io.h"
+#include "core/session_io.h"
+#include "tests/test_util.h"
+
+namespace beamcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+class FixedBeamCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = MakeTempDir(); }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string dir_;
+};
+
+TEST_F(FixedBeamCliTest, SimulatesAndEstimatesAFork) {
+  const std::string session = dir_ + "/fork.json", result = dir_ + "/result.json";
+  const CommandOutput simulate = RunBeamcal(
+      "simulate --device=fixed-beam --scenario=random --seed=4 --fork-beams=3 "
+      "--fork-gap-mm=5 --latency-ms=2 --speed-mm-s=150 --out=" +
+      session);
+  ASSERT_EQ(simulate.exit_code, 0) << simulate.err;
+  const StatusOr<Session> s = ReadSessionFile(session);
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_FALSE(s->sensor.has_travel);
+  EXPECT_EQ(s->sensor.NumBeams(), 3);
+  const CommandOutput estimate =
+      RunBeamcal("estimate --estimate-latency --session=" + session + " --out=" + result);
+  ASSERT_EQ(estimate.exit_code, 0) << estimate.err;
+  const StatusOr<CalibrationResult> r = ReadResultFile(result);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_TRUE(r->sensor_latency_ms.has_value());
+  // Noise-free: exact (the solver's tolerance).
+  EXPECT_NEAR(*r->sensor_latency_ms, 2.0, 1e-6);
+  // The classic method does not model the latency: 2 ms at 150 mm/s moves
+  // the one-way tip edges 0.3 mm, 30 times the declared 0.01 mm: refused.
+  const CommandOutput classic =
+      RunBeamcal("estimate --method=classic --session=" + session + " --out=" + result);
+  EXPECT_EQ(classic.exit_code, 4) << classic.err;
+}
+
+TEST_F(FixedBeamCliTest, RefusesTheActuatedSensorsFlags) {
+  const CommandOutput r =
+      RunBeamcal("simulate --device=fixed-beam --robot-mm=0.02 --out=" + dir_ + "/x.json");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--robot-mm"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ + "/x.json"));
+  EXPECT_EQ(RunBeamcal("simulate --device=fixed --out=" + dir_ + "/x.json").exit_code, 2);
+  EXPECT_EQ(
+      RunBeamcal("simulate --device=fixed-beam --fork-beams=1 --out=" + dir_ + "/x.json").exit_code,
+      2);
+}
+
+}  // namespace
+}  // namespace beamcal
