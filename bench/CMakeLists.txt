@@ -1,6 +1,6 @@
 # The Monte Carlo benchmark library (beamcal bench).
 beamcal_add_library(bench
-  SOURCES arc_sweep.cc monte_carlo.cc paper_sequence.cc report.cc simulation.cc
+  SOURCES arc_sweep.cc fixed_beam_trial.cc monte_carlo.cc paper_sequence.cc report.cc simulation.cc
   DEPS beamcal::core beamcal::estimator beamcal::sim beamcal::motions)
 
 # Micro-benchmarks: one Google Benchmark program built from bench/micro/*_benchmark.cc.

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <thread>
 
@@ -36,12 +37,15 @@ double WrapDeg(double a) { return a - 360.0 * std::round(a / 360.0); }
 
 // Error vector of the result against the truth in the order of its
 // covariance labels: rotation (rad, in {B}), position, tool offsets, radii.
-// An estimated edge lag (the last label) has no truth in the session: the
-// vector stops before it, and the NEES is that of the marginal covariance.
+// An estimated edge lag and latency (the last labels) have no truth in the
+// session: the vector stops before them, and the NEES is that of the
+// marginal covariance.
 bool ErrorVector(const CalibrationResult& r, const Session& session, Eigen::VectorXd* e) {
   const Truth& truth = *session.truth;
   size_t size = r.covariance_labels.size();
-  if (size > 0 && r.covariance_labels.back() == "edge_lag") --size;
+  while (size > 0 && (r.covariance_labels[size - 1] == "edge_lag" ||
+                      r.covariance_labels[size - 1] == "latency_ms"))
+    --size;
   e->resize(size);
   const Eigen::Vector3d rot = LogSO3(r.base_from_sensor.RotationMatrix() *
                                      truth.base_from_sensor.RotationMatrix().transpose());
@@ -74,6 +78,12 @@ bool ErrorVector(const CalibrationResult& r, const Session& session, Eigen::Vect
   return true;
 }
 
+const std::vector<Method>& MethodsOf(const BenchScenario& scenario, const BenchOptions& options) {
+  return scenario.methods.empty() ? options.methods : scenario.methods;
+}
+
+bool IsJoint(Method m) { return m == Method::kJoint || m == Method::kJointEdges; }
+
 MeasurementKind KindOf(Method m) {
   return m == Method::kJointEdges ? MeasurementKind::kEdges : MeasurementKind::kPoints;
 }
@@ -88,7 +98,7 @@ std::vector<TrialRecord> RunTrial(const BenchScenario& scenario, int trial, uint
   base.seed = seed;
   StatusOr<TrialSession> made = scenario.source(seed);
   if (!made.ok() || !made->session.truth) {
-    for (Method m : options.methods) {
+    for (Method m : MethodsOf(scenario, options)) {
       TrialRecord r = base;
       r.method = MethodName(m);
       r.error = made.ok() ? "the session has no truth" : "simulation: " + made.status().message();
@@ -101,7 +111,8 @@ std::vector<TrialRecord> RunTrial(const BenchScenario& scenario, int trial, uint
   base.robot_poses = made->robot_poses;
   base.locates = made->locates;
   base.cycle_time_s = made->cycle_time_s;
-  const CalibrationParameters truth = TruthOf(session);
+  CalibrationParameters truth = TruthOf(session);
+  if (scenario.estimate_latency) truth.latency_ms = made->latency_ms;
   const Truth& t = *session.truth;
   // The first unknown tool and its first observation (for t^B).
   const Tool* tool = nullptr;
@@ -123,17 +134,21 @@ std::vector<TrialRecord> RunTrial(const BenchScenario& scenario, int trial, uint
   for (MeasurementKind kind : {MeasurementKind::kPoints, MeasurementKind::kEdges}) {
     ProblemOptions po = ProblemOptions::WithNoiseOf(session);
     po.measurements = kind;
+    po.estimate_latency = scenario.estimate_latency;
     StatusOr<CramerRaoBound> crlb = ComputeCramerRaoBound(session, truth, po);
     if (crlb.ok() && tool && crlb->observability.complete())
       bound[kind == MeasurementKind::kEdges] = crlb->ToolRmse(tool->name);
   }
 
-  for (Method m : options.methods) {
+  for (Method m : MethodsOf(scenario, options)) {
     TrialRecord r = base;
     r.method = MethodName(m);
     r.crlb_tool_rmse_mm = bound[KindOf(m) == MeasurementKind::kEdges];
     EstimateOptions eo;
     eo.method = m;
+    eo.joint.estimate_latency = scenario.estimate_latency && IsJoint(m);
+    if (scenario.keep_algebraic_misfits)
+      eo.max_algebraic_whitened_rms = std::numeric_limits<double>::max();
     ClosedFormStages stages;
     const bool closed_form = m == Method::kClosedForm || m == Method::kClosedFormHyper;
     const auto start = std::chrono::steady_clock::now();
@@ -327,7 +342,7 @@ BenchResult RunBench(const std::vector<BenchScenario>& scenarios, const BenchOpt
   for (auto& records : by_item)
     result.trials.insert(result.trials.end(), records.begin(), records.end());
   for (const BenchScenario& scenario : scenarios) {
-    for (Method m : options.methods) {
+    for (Method m : MethodsOf(scenario, options)) {
       std::vector<TrialRecord> subset;
       for (const TrialRecord& r : result.trials)
         if (r.scenario == scenario.name && r.method == MethodName(m)) subset.push_back(r);

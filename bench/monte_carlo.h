@@ -25,6 +25,9 @@ struct TrialSession {
   int robot_poses = 0;
   int locates = 0;
   double cycle_time_s = 0.0;
+  // The cell's latency of latched edges, ms (fixed-beam units): the truth
+  // the bound is taken at.
+  double latency_ms = 0.0;
 };
 
 // Makes the session of one trial from that trial's seed; must be
@@ -34,8 +37,15 @@ using SessionSource = std::function<StatusOr<TrialSession>(uint64_t seed)>;
 struct BenchScenario {
   std::string name;  // "paper", "random", "noise-0.003", "spurious", ...
   SessionSource source;
-  double sigma_edge = 0.01;  // For the ratio-versus-noise plot.
-  int trials = 0;            // 0: BenchOptions::trials.
+  double sigma_edge = 0.01;     // For the ratio-versus-noise plot.
+  int trials = 0;               // 0: BenchOptions::trials.
+  std::vector<Method> methods;  // Empty: BenchOptions::methods.
+  // The joint methods (and the bound) estimate the latched edges' latency.
+  bool estimate_latency = false;
+  // Algebraic estimates are kept where their fit misfits the declared noise
+  // (refused otherwise): to show a method's bias, e.g. the classic method's
+  // under a latency it does not model.
+  bool keep_algebraic_misfits = false;
 };
 
 struct BenchOptions {

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "bench/arc_sweep.h"
+#include "bench/fixed_beam_trial.h"
 #include "bench/monte_carlo.h"
 #include "bench/report.h"
 #include "bench/simulation.h"
@@ -54,11 +55,31 @@ SimulatedCellOptions RobotNoiseCell() {
   return c;
 }
 
+// A fixed-beam unit's trials (random forks, the search pattern at 100 mm/s,
+// 0.1 ms jitter): the classic method against the joint estimate, which with
+// a latency estimates it. The classic estimate is kept where it misfits the
+// declared noise (its own error, or the latency it does not model), so that
+// both methods are compared on every session.
+BenchScenario FixedBeamScenario(const std::string& name, double latency_ms, int trials) {
+  FixedBeamTrialOptions options;
+  options.latency_ms = latency_ms;
+  BenchScenario s;
+  s.name = name;
+  s.sigma_edge = options.SigmaEdgeMm();
+  s.trials = trials;
+  s.methods = {Method::kClassic, Method::kJoint};
+  s.estimate_latency = latency_ms > 0.0;
+  s.keep_algebraic_misfits = true;
+  s.source = [options](uint64_t seed) { return SimulateFixedBeamTrial(options, seed); };
+  return s;
+}
+
 // The names --scenario takes, in the order they run; "all" is every one.
 // "noise" is the noise sweep (two scenarios of the paper's cell), "arc-sweep"
 // the paper's Fig. 12 experiment (circle fits only, no sessions).
-const std::vector<std::string> kBenchNames = {"paper",          "noise",    "arc-sweep",   "random",
-                                              "random-minimal", "spurious", "robot-noise", "all"};
+const std::vector<std::string> kBenchNames = {
+    "paper",       "noise",      "arc-sweep",          "random", "random-minimal", "spurious",
+    "robot-noise", "fixed-beam", "fixed-beam-latency", "all"};
 
 std::string JoinNames() {
   std::string names;
@@ -109,6 +130,9 @@ std::vector<BenchScenario> Scenarios(const std::set<std::string>& chosen, int n)
   if (chosen.count("robot-noise"))
     scenarios.push_back(
         Scenario("robot-noise", "paper", PlanKind::kPaper, kPaperSigmaEdgeMm, RobotNoiseCell(), n));
+  if (chosen.count("fixed-beam")) scenarios.push_back(FixedBeamScenario("fixed-beam", 0.0, n));
+  if (chosen.count("fixed-beam-latency"))
+    scenarios.push_back(FixedBeamScenario("fixed-beam-latency", 3.0, n));
   return scenarios;
 }
 

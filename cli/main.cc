@@ -78,7 +78,9 @@ const std::vector<Command>& Commands() {
          "circle fits of one arc per radius, at least 1000 trials), random, random-minimal (random "
          "cells, the paper's and the minimal plan), spurious (droplets), robot-noise (the paper's "
          "cell and plan with a robot of 0.02 mm and 0.005 deg repeatability, declared in the "
-         "sessions); all: every one."},
+         "sessions), fixed-beam and fixed-beam-latency (random fixed-beam forks with the search "
+         "pattern at 100 mm/s and 0.1 ms jitter, without and with 3 ms latency: the classic "
+         "method against the joint estimate, which estimates the latency); all: every one."},
         {"out", "Output folder (created)."}}},
       {"export",
        "Writes a result's tool offset as the controller's tool data and the sensor frame H_S^B "

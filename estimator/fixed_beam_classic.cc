@@ -62,7 +62,8 @@ struct Plane {
 struct OrientationGroup {
   int tool = 0;
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  std::vector<std::vector<Eigen::Vector3d>> centres;  // By beam.
+  std::vector<std::vector<BeamCrossing>> crossings;   // By beam.
+  std::vector<std::vector<Eigen::Vector3d>> centres;  // By beam, two-way pairs merged.
   std::vector<std::optional<Plane>> planes;           // By beam.
   std::optional<Eigen::Vector3d> axis;                // R t / |t| up to sign, in {B}.
 };
@@ -78,14 +79,41 @@ std::vector<OrientationGroup> GroupCrossings(const std::vector<BeamCrossing>& cr
           RotationErrorDeg(g.rotation, c.flange_rotation) <= options.orientation_group_deg)
         group = &g;
     if (!group) {
-      groups.push_back(OrientationGroup{c.tool, c.flange_rotation, {}, {}, std::nullopt});
+      groups.push_back(OrientationGroup{c.tool, c.flange_rotation, {}, {}, {}, std::nullopt});
       group = &groups.back();
-      group->centres.resize(num_beams);
+      group->crossings.resize(num_beams);
       group->planes.resize(num_beams);
     }
-    group->centres[c.beam].push_back(c.centre);
+    group->crossings[c.beam].push_back(c);
   }
   return groups;
+}
+
+// The centres of one beam at one orientation, each two-way pair (opposite
+// paths, centres apart along the path only) averaged into one: a latency
+// moves the two centres apart along the path, symmetrically, and a plane
+// through both would tilt.
+std::vector<Eigen::Vector3d> TwoWayCentres(const std::vector<BeamCrossing>& crossings,
+                                           const FixedBeamClassicOptions& options) {
+  std::vector<Eigen::Vector3d> centres;
+  std::vector<bool> used(crossings.size(), false);
+  for (size_t i = 0; i < crossings.size(); ++i) {
+    if (used[i]) continue;
+    const BeamCrossing& a = crossings[i];
+    size_t partner = i;
+    for (size_t j = i + 1; j < crossings.size() && partner == i; ++j) {
+      const BeamCrossing& b = crossings[j];
+      if (used[j] || !(a.path.dot(b.path) < -0.99)) continue;
+      const Eigen::Vector3d apart = b.centre - a.centre;
+      const double along = apart.dot(a.path);
+      if (std::abs(along) <= options.two_way_along_mm &&
+          (apart - along * a.path).norm() <= options.two_way_across_mm)
+        partner = j;
+    }
+    used[i] = used[partner] = true;
+    centres.push_back(0.5 * (a.centre + crossings[partner].centre));
+  }
+  return centres;
 }
 
 // Each group's plane per beam (3 or more centres not on one line), then its
@@ -94,7 +122,9 @@ void FitPlanesAndAxes(const FixedBeamClassicOptions& options,
                       std::vector<OrientationGroup>* groups) {
   for (OrientationGroup& g : *groups) {
     std::vector<Eigen::Vector3d> normals;
-    for (size_t k = 0; k < g.centres.size(); ++k) {
+    g.centres.resize(g.crossings.size());
+    for (size_t k = 0; k < g.crossings.size(); ++k) {
+      g.centres[k] = TwoWayCentres(g.crossings[k], options);
       const std::vector<Eigen::Vector3d>& points = g.centres[k];
       if (points.size() < 3) continue;
       const Eigen::Vector3d mean =
@@ -326,9 +356,12 @@ FixedBeamEdges PairLatchedEdges(const Session& session, const FixedBeamClassicOp
         }
         if (entry && RotationErrorDeg(entry->base_from_flange->rotation,
                                       e->base_from_flange->rotation) <= options.max_pass_turn_deg) {
+          const Eigen::Vector3d velocity = entry->flange_velocity.value_or(Eigen::Vector3d::Zero());
           out.crossings.push_back(BeamCrossing{
               tool, k, entry->base_from_flange->rotation.toRotationMatrix(),
-              0.5 * (CorrectedPosition(*entry, latency_ms) + CorrectedPosition(*e, latency_ms))});
+              0.5 * (CorrectedPosition(*entry, latency_ms) + CorrectedPosition(*e, latency_ms)),
+              velocity.isZero() ? Eigen::Vector3d(Eigen::Vector3d::Zero())
+                                : Eigen::Vector3d(velocity.normalized())});
         } else {
           if (entry) unpaired(entry);
           unpaired(e);

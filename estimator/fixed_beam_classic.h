@@ -32,6 +32,13 @@ struct FixedBeamClassicOptions {
   double min_normal_spread = 0.01;
   // A tip edge's path runs within this angle of the tool axis, deg. (0, 90).
   double max_tip_path_angle_deg = 45.0;
+  // Two crossings of one beam at one orientation on opposite paths are one
+  // two-way crossing, their centres averaged, where the centres are within
+  // two_way_across_mm across the path and two_way_along_mm along it (an
+  // unknown latency puts them |v| tau either way: the mean cancels it, as
+  // these units' two-way search does). >= 0.
+  double two_way_across_mm = 0.5;
+  double two_way_along_mm = 5.0;
 
   Status Check() const {
     return OptionCheck("FixedBeamClassicOptions")
@@ -39,6 +46,8 @@ struct FixedBeamClassicOptions {
         .Greater("max_pass_turn_deg", max_pass_turn_deg, 0.0)
         .Greater("min_centre_spread_mm", min_centre_spread_mm, 0.0)
         .Greater("min_normal_spread", min_normal_spread, 0.0)
+        .AtLeast("two_way_across_mm", two_way_across_mm, 0.0)
+        .AtLeast("two_way_along_mm", two_way_along_mm, 0.0)
         .Greater("max_tip_path_angle_deg", max_tip_path_angle_deg, 0.0)
         .Less("max_tip_path_angle_deg", max_tip_path_angle_deg, 90.0);
   }
@@ -52,6 +61,7 @@ struct BeamCrossing {
   int beam = 0;
   Eigen::Matrix3d flange_rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  Eigen::Vector3d path = Eigen::Vector3d::Zero();  // Unit flange velocity; 0 without one.
 };
 
 // An edge not paired into a crossing (its pass starts or ends with the beam
