@@ -98,7 +98,12 @@ class LatchedEdgeError {
       lambda = min(T(1.0), max(T(0.0), -tip.dot(shank) / shank_sq));
     }
     const Vector3T v = tip + lambda * shank;
-    const T distance = v.norm();
+    // On the line (v = 0, far from any edge of a tool of positive radius) the
+    // norm has no derivative (NaN in autodiff): the distance is taken there
+    // without one.
+    using std::sqrt;
+    const T distance_sq = v.squaredNorm();
+    const T distance = distance_sq > T(0.0) ? T(sqrt(distance_sq)) : T(0.0);
     const T miss = distance - (radius_ptr[0] + T(half_width_));
     if (path_.squaredNorm() == 0.0) {
       residual_ptr[0] = miss * T(inverse_sigma_);

@@ -64,6 +64,26 @@ TEST(LatchedEdgeErrorTest, ShankAndBallByHand) {
   EXPECT_NEAR(Residual(shank, Eigen::Vector3d::Zero(), offset, t, 0.5, 0.0), 0.0, 1e-9);
 }
 
+// The tool's axis on the beam line: the residual is -(r + w/2) / (sigma g)
+// with a finite Jacobian (the norm's derivative at 0 would be NaN).
+TEST(LatchedEdgeErrorTest, FiniteWhereTheAxisMeetsTheLine) {
+  const Eigen::Vector3d t(0.0, 0.0, 100.0);
+  std::unique_ptr<ceres::CostFunction> cost(
+      LatchedEdgeError::Create(DownFlange({5.0, 0.0, 60.0}), Eigen::Vector3d(0.0, 100.0, 0.0),
+                               SensorAxes{}, BeamLine(), 0.0, kSigma));
+  const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, radius = 0.5, latency = 0.0;
+  const double* parameters[] = {q, p, t.data(), &radius, &latency};
+  double r = 0.0;
+  double jq[4], jp[3], jt[3], jr[1], jl[1];
+  double* jacobians[] = {jq, jp, jt, jr, jl};
+  ASSERT_TRUE(cost->Evaluate(parameters, &r, jacobians));
+  // The gain is 0 on the line: bounded by kMinPathGain.
+  EXPECT_NEAR(r, -0.5 / kSigma / LatchedEdgeError::kMinPathGain, 1e-9);
+  EXPECT_TRUE(std::isfinite(jr[0]) && std::isfinite(jl[0]));
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(std::isfinite(jq[i]));
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(std::isfinite(jp[i]) && std::isfinite(jt[i]));
+}
+
 TEST(LatchedEdgeErrorTest, LatencyMovesTheLatchedPoseBackAlongThePath) {
   const Eigen::Vector3d t(0.0, 0.0, 100.0);
   const BeamLine beam_x;
