@@ -255,6 +255,8 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
     StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(session);
     if (!classic.ok()) return classic.status();
     *method = "classic";
+    for (const auto& [key, note] : classic->notes)
+      if (key == "sensor_side") *method += " (" + note + ")";
     return ParametersFrom(session, *classic);
   }
   Status closed_form_status;

@@ -345,6 +345,19 @@ TEST(FixedBeamClassicTest, JointStartsFromItAndRecoversTheLatency) {
   }
 }
 
+// A right-angled planar fork fits a half-turned sensor alike: the joint
+// result says its start took the classic method's convention.
+TEST(FixedBeamClassicTest, TheJointResultNamesTheConventionOfASymmetricFork) {
+  const Session s = SimulatedFork(ForkScenario(ForkGeometry()), 0.0, SearchPattern());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kJoint));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExact(*r);
+  std::string initialization;
+  for (const auto& [key, note] : r->notes)
+    if (key == "initialization") initialization = note;
+  EXPECT_NE(initialization.find("half-turned sensor"), std::string::npos) << initialization;
+}
+
 // A known latency is corrected before the crossings are paired: exact again.
 TEST(FixedBeamClassicTest, CorrectsAKnownLatency) {
   const Fork fork;
