@@ -243,42 +243,49 @@ struct SensorFit {
   Pose base_from_sensor;
   bool by_convention = false;
 };
+
+// One choice of the directions' signs (bit i flips beam i's): the sensor
+// pose and how well it maps the lines of {S} onto those of {B}.
+struct SensorCandidate {
+  Pose pose;
+  double rotation_misfit = 0.0, line_misfit = 0.0;
+};
+SensorCandidate FitSensor(const SensorSpec& sensor, const std::vector<int>& beams,
+                          const std::vector<std::optional<BeamLine>>& lines, int signs) {
+  const int n = static_cast<int>(beams.size());
+  std::vector<Eigen::Vector3d> y(n);
+  std::vector<Eigen::Matrix3d> across(n);
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    y[i] = ((signs >> i) & 1 ? -1.0 : 1.0) * lines[beams[i]]->direction;
+    across[i] = Eigen::Matrix3d::Identity() - y[i] * y[i].transpose();
+    h += y[i] * sensor.Beam(beams[i]).direction.transpose();
+  }
+  const Eigen::Matrix3d r = ProjectToRotation(h);
+  Eigen::Matrix3d sum_across = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    sum_across += across[i];
+    rhs += across[i] * (lines[beams[i]]->point - r * sensor.Beam(beams[i]).point);
+  }
+  SensorCandidate c;
+  const Eigen::Vector3d p = sum_across.ldlt().solve(rhs);
+  for (int i = 0; i < n; ++i) {
+    const BeamLine s = sensor.Beam(beams[i]);
+    c.rotation_misfit += (r * s.direction - y[i]).squaredNorm();
+    c.line_misfit += (across[i] * (r * s.point + p - lines[beams[i]]->point)).squaredNorm();
+  }
+  c.pose = Pose(r, p);
+  return c;
+}
+
 SensorFit SensorFromLines(const SensorSpec& sensor, const std::vector<int>& beams,
                           const std::vector<std::optional<BeamLine>>& lines,
                           const Eigen::Vector3d& shank_in_base) {
-  struct Candidate {
-    Pose pose;
-    double rotation_misfit = 0.0, line_misfit = 0.0;
-  };
+  using Candidate = SensorCandidate;
   std::vector<Candidate> candidates;
-  const int n = static_cast<int>(beams.size());
-  for (int signs = 0; signs < (1 << n); ++signs) {
-    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-    std::vector<Eigen::Vector3d> y(n);
-    for (int i = 0; i < n; ++i) {
-      y[i] = ((signs >> i) & 1 ? -1.0 : 1.0) * lines[beams[i]]->direction;
-      h += y[i] * sensor.Beam(beams[i]).direction.transpose();
-    }
-    Candidate c;
-    const Eigen::Matrix3d r = ProjectToRotation(h);
-    Eigen::Matrix3d sum_across = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-    for (int i = 0; i < n; ++i) {
-      const BeamLine s = sensor.Beam(beams[i]);
-      c.rotation_misfit += (r * s.direction - y[i]).squaredNorm();
-      const Eigen::Matrix3d across = Eigen::Matrix3d::Identity() - y[i] * y[i].transpose();
-      sum_across += across;
-      rhs += across * (lines[beams[i]]->point - r * s.point);
-    }
-    const Eigen::Vector3d p = sum_across.ldlt().solve(rhs);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Matrix3d across = Eigen::Matrix3d::Identity() - y[i] * y[i].transpose();
-      c.line_misfit +=
-          (across * (r * sensor.Beam(beams[i]).point + p - lines[beams[i]]->point)).squaredNorm();
-    }
-    c.pose = Pose(r, p);
-    candidates.push_back(c);
-  }
+  for (int signs = 0; signs < (1 << beams.size()); ++signs)
+    candidates.push_back(FitSensor(sensor, beams, lines, signs));
   double best_rotation = candidates.front().rotation_misfit;
   for (const Candidate& c : candidates) best_rotation = std::min(best_rotation, c.rotation_misfit);
   std::vector<Candidate> tied;
@@ -316,6 +323,60 @@ std::string BeamList(const std::vector<int>& beams) {
   std::string s;
   for (int k : beams) s += (s.empty() ? "" : ", ") + std::to_string(k);
   return s;
+}
+
+// The beams whose lines the crossings placed; Unobservable unless two of
+// them are not parallel (the sensor frame needs them).
+StatusOr<std::vector<int>> PlacedBeams(const SensorSpec& sensor,
+                                       const std::vector<std::optional<BeamLine>>& lines,
+                                       const FixedBeamClassicOptions& options) {
+  std::vector<int> determined, missing;
+  for (int k = 0; k < sensor.NumBeams(); ++k) (lines[k] ? determined : missing).push_back(k);
+  for (size_t i = 0; i < determined.size(); ++i)
+    for (size_t j = i + 1; j < determined.size(); ++j)
+      if (sensor.Beam(determined[i]).direction.cross(sensor.Beam(determined[j]).direction).norm() >
+          options.min_normal_spread)
+        return determined;
+  return Status::Unobservable(
+      "classic: the crossings determine the line of " +
+      (determined.empty() ? std::string("no beam") : "beam(s) " + BeamList(determined)) +
+      ", and the sensor frame needs two beams that are not parallel; a beam's line needs "
+      "crossings (entry and exit in one pass) at 3 or more places not on one line in each of "
+      "two or more flange orientations whose tool axes differ" +
+      (missing.empty() ? std::string() : " (missing for beam(s) " + BeamList(missing) + ")"));
+}
+
+// Tool k's offset: the given one for a reference tool, else its axis times
+// its length; `tip_edges` the edges that gave the length.
+StatusOr<ToolResult> ClassicTool(const Session& session, int k,
+                                 const std::vector<OrientationGroup>& groups,
+                                 const std::vector<UnpairedEdge>& unpaired,
+                                 const std::vector<std::optional<BeamLine>>& lines,
+                                 const FixedBeamClassicOptions& options, int* tip_edges) {
+  const Tool& tool = session.tools[k];
+  ToolResult t;
+  t.name = tool.name;
+  t.reference = tool.offset.has_value();
+  if (tool.offset) {
+    t.offset = *tool.offset;
+    return t;
+  }
+  const std::optional<Eigen::Vector3d> axis = ToolAxisInFlange(groups, k);
+  if (!axis)
+    return Status::Unobservable(
+        "classic: tool " + tool.name +
+        ": no flange orientation whose crossings place two beams that are not parallel (3 or "
+        "more crossing centres not on one line per beam): its axis is undetermined");
+  const std::optional<double> length = ToolLength(
+      unpaired, k, *axis, tool.radius + 0.5 * session.sensor.beam_width, lines, options, tip_edges);
+  if (!length)
+    return Status::Unobservable(
+        "classic: tool " + tool.name +
+        ": no tip edge (a beam clearing or blocked as the tool moves along its axis, in a pass "
+        "that starts or ends with that beam blocked): its length along the axis is "
+        "undetermined; add the search along the tool axis until the beams clear");
+  t.offset = *length * *axis;
+  return t;
 }
 
 }  // namespace
@@ -388,23 +449,9 @@ StatusOr<CalibrationResult> EstimateFixedBeamClassic(const Session& session,
   FitPlanesAndAxes(options, &groups);
   const std::vector<std::optional<BeamLine>> lines = BeamLinesInBase(groups, num_beams, options);
 
-  // The sensor frame needs two beams that are not parallel.
-  std::vector<int> determined, missing;
-  for (int k = 0; k < num_beams; ++k) (lines[k] ? determined : missing).push_back(k);
-  bool crossed = false;
-  for (size_t i = 0; i < determined.size() && !crossed; ++i)
-    for (size_t j = i + 1; j < determined.size() && !crossed; ++j)
-      crossed = session.sensor.Beam(determined[i])
-                    .direction.cross(session.sensor.Beam(determined[j]).direction)
-                    .norm() > options.min_normal_spread;
-  if (!crossed)
-    return Status::Unobservable(
-        "classic: the crossings determine the line of " +
-        (determined.empty() ? std::string("no beam") : "beam(s) " + BeamList(determined)) +
-        ", and the sensor frame needs two beams that are not parallel; a beam's line needs "
-        "crossings (entry and exit in one pass) at 3 or more places not on one line in each of "
-        "two or more flange orientations whose tool axes differ" +
-        (missing.empty() ? std::string() : " (missing for beam(s) " + BeamList(missing) + ")"));
+  StatusOr<std::vector<int>> placed = PlacedBeams(session.sensor, lines, options);
+  if (!placed.ok()) return placed.status();
+  const std::vector<int>& determined = *placed;
 
   CalibrationResult result;
   result.method = "classic";
@@ -412,37 +459,16 @@ StatusOr<CalibrationResult> EstimateFixedBeamClassic(const Session& session,
   Eigen::Vector3d shank_in_base = Eigen::Vector3d::Zero();
   int tip_edges_total = 0;
   for (size_t k = 0; k < session.tools.size(); ++k) {
-    const Tool& tool = session.tools[k];
-    ToolResult t;
-    t.name = tool.name;
-    t.reference = tool.offset.has_value();
-    const std::optional<Eigen::Vector3d> axis = ToolAxisInFlange(groups, static_cast<int>(k));
-    if (tool.offset) {
-      t.offset = *tool.offset;
-    } else {
-      if (!axis)
-        return Status::Unobservable(
-            "classic: tool " + tool.name +
-            ": no flange orientation whose crossings place two beams that are not parallel (3 or "
-            "more crossing centres not on one line per beam): its axis is undetermined");
-      int tip_edges = 0;
-      const std::optional<double> length =
-          ToolLength(edges.unpaired, static_cast<int>(k), *axis,
-                     tool.radius + 0.5 * session.sensor.beam_width, lines, options, &tip_edges);
-      if (!length)
-        return Status::Unobservable(
-            "classic: tool " + tool.name +
-            ": no tip edge (a beam clearing or blocked as the tool moves along its axis, in a pass "
-            "that starts or ends with that beam blocked): its length along the axis is "
-            "undetermined; add the search along the tool axis until the beams clear");
-      tip_edges_total += tip_edges;
-      t.offset = *length * *axis;
-    }
+    int tip_edges = 0;
+    StatusOr<ToolResult> t = ClassicTool(session, static_cast<int>(k), groups, edges.unpaired,
+                                         lines, options, &tip_edges);
+    if (!t.ok()) return t.status();
+    tip_edges_total += tip_edges;
     // The shank's direction (TCP to flange) in {B}, over the tool's orientations.
-    if (t.offset.norm() > 0.0)
+    if (t->offset.norm() > 0.0)
       for (const OrientationGroup& g : groups)
-        if (g.tool == static_cast<int>(k)) shank_in_base -= (g.rotation * t.offset).normalized();
-    result.tools.push_back(t);
+        if (g.tool == static_cast<int>(k)) shank_in_base -= (g.rotation * t->offset).normalized();
+    result.tools.push_back(*t);
   }
 
   const SensorFit sensor = SensorFromLines(session.sensor, determined, lines, shank_in_base);

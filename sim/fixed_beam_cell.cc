@@ -11,8 +11,10 @@
 namespace beamcal {
 namespace {
 
-// A pass must keep the flange's orientation to this angle, deg.
-constexpr double kMaxPassTurnDeg = 1e-9;
+// A pass must keep the flange's orientation to this angle, deg: the same
+// orientation up to the rounding of a pose written and read back (the pass
+// is simulated at `from`'s; 1e-6 deg moves a 300 mm tool's tip 5e-6 mm).
+constexpr double kMaxPassTurnDeg = 1e-6;
 
 SensorSpec ForkSensor(const ForkGeometry& fork) {
   SensorSpec sensor;
