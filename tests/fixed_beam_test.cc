@@ -3,12 +3,17 @@
 // latency known or estimated.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <memory>
+#include <random>
+#include <tuple>
 
 #include "core/session_io.h"
 #include "estimator/estimate.h"
+#include "estimator/fixed_beam_classic.h"
 #include "residuals/edge_error.h"
 #include "residuals/latched_edge_error.h"
+#include "sim/fixed_beam_cell.h"
 
 namespace beamcal {
 namespace {
@@ -59,6 +64,26 @@ TEST(LatchedEdgeErrorTest, ShankAndBallByHand) {
   EXPECT_NEAR(Residual(shank, Eigen::Vector3d::Zero(), offset, t, 0.5, 0.0), 0.0, 1e-9);
 }
 
+// The tool's axis on the beam line: the residual is -(r + w/2) / (sigma g)
+// with a finite Jacobian (the norm's derivative at 0 would be NaN).
+TEST(LatchedEdgeErrorTest, FiniteWhereTheAxisMeetsTheLine) {
+  const Eigen::Vector3d t(0.0, 0.0, 100.0);
+  std::unique_ptr<ceres::CostFunction> cost(
+      LatchedEdgeError::Create(DownFlange({5.0, 0.0, 60.0}), Eigen::Vector3d(0.0, 100.0, 0.0),
+                               SensorAxes{}, BeamLine(), 0.0, kSigma));
+  const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, radius = 0.5, latency = 0.0;
+  const double* parameters[] = {q, p, t.data(), &radius, &latency};
+  double r = 0.0;
+  double jq[4], jp[3], jt[3], jr[1], jl[1];
+  double* jacobians[] = {jq, jp, jt, jr, jl};
+  ASSERT_TRUE(cost->Evaluate(parameters, &r, jacobians));
+  // The gain is 0 on the line: bounded by kMinPathGain.
+  EXPECT_NEAR(r, -0.5 / kSigma / LatchedEdgeError::kMinPathGain, 1e-9);
+  EXPECT_TRUE(std::isfinite(jr[0]) && std::isfinite(jl[0]));
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(std::isfinite(jq[i]));
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(std::isfinite(jp[i]) && std::isfinite(jt[i]));
+}
+
 TEST(LatchedEdgeErrorTest, LatencyMovesTheLatchedPoseBackAlongThePath) {
   const Eigen::Vector3d t(0.0, 0.0, 100.0);
   const BeamLine beam_x;
@@ -90,8 +115,8 @@ TEST(BeamEdgeErrorTest, GeneralBeamLineByHand) {
 }
 
 // A fixed fork of two beams, the second 6 mm above the first and at 80 deg
-// to it, and a tool moved through them at latched poses: noise-free edges,
-// found by bisection on the residual itself (distance minus radius).
+// to it, out of its plane; noise-free sessions of the simulated unit
+// (sim/fixed_beam_cell.h), which finds each edge from the geometry.
 struct Fork {
   Pose base_from_sensor =
       Pose(Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(0.1, -0.2, 1.0).normalized())),
@@ -109,53 +134,19 @@ struct Fork {
     beams = {a, b};
   }
 
-  // distance - radius of beam k at the flange pose `flange` (no latency).
-  double Miss(int k, const Pose& flange) const {
-    Pose in_sensor = base_from_sensor.Inverse() * flange;
-    std::unique_ptr<ceres::CostFunction> cost(LatchedEdgeError::Create(
-        in_sensor, Eigen::Vector3d::Zero(), SensorAxes{}, beams[k], 0.0, 1.0));
-    const double q[4] = {0.0, 0.0, 0.0, 1.0}, p[3] = {0.0, 0.0, 0.0}, latency = 0.0;
-    const double* parameters[] = {q, p, tcp_in_flange.data(), &radius, &latency};
-    double r = 0.0;
-    cost->Evaluate(parameters, &r, nullptr);
-    return r;
-  }
-
-  // One straight pass of the flange at `speed` (mm/s) from the pose putting
-  // the TCP at `from_S` to the one putting it at `to_S` (in {S}): each beam
-  // transition with the latched pose (late by the latency) and velocity.
-  Observation Pass(const std::string& id, const Eigen::Quaterniond& rotation,
-                   const Eigen::Vector3d& from_S, const Eigen::Vector3d& to_S, double speed) const {
-    const Pose start = FlangeForTcp(base_from_sensor, rotation, tcp_in_flange, from_S);
-    const Eigen::Vector3d along = base_from_sensor.rotation * (to_S - from_S);
-    const double length = along.norm();
-    const Eigen::Vector3d velocity = speed * along / length;
-    auto at = [&](double s) { return Pose(rotation, start.translation + s * along / length); };
-    Observation o;
-    o.id = id;
-    o.tool = "pin";
-    o.has_flange = false;
-    constexpr int kSteps = 400;
-    for (int k = 0; k < static_cast<int>(beams.size()); ++k) {
-      for (int i = 0; i < kSteps; ++i) {
-        double a = length * i / kSteps, b = length * (i + 1) / kSteps;
-        const bool blocked_a = Miss(k, at(a)) < 0.0, blocked_b = Miss(k, at(b)) < 0.0;
-        if (blocked_a == blocked_b) continue;
-        for (int n = 0; n < 100; ++n) {
-          const double m = 0.5 * (a + b);
-          ((Miss(k, at(m)) < 0.0) == blocked_a ? a : b) = m;
-        }
-        Edge e;
-        e.beam = k;
-        e.blocked = blocked_b;
-        e.base_from_flange =
-            Pose(rotation, at(0.5 * (a + b)).translation + velocity * (latency_ms * 1e-3));
-        e.flange_velocity = velocity;
-        o.edges.push_back(e);
-      }
-    }
-    o.base_from_flange = *o.edges.front().base_from_flange;
-    return o;
+  Scenario MakeScenario() const {
+    Scenario scenario;
+    scenario.sensor.beams_deg.clear();
+    scenario.sensor.beams = beams;
+    scenario.sensor.has_travel = false;
+    scenario.sensor.sigma_edge = kSigma;
+    scenario.base_from_sensor = base_from_sensor;
+    ToolTruth pin;
+    pin.name = "pin";
+    pin.radius = radius;
+    pin.tcp_in_flange = tcp_in_flange;
+    scenario.tools = {pin};
+    return scenario;
   }
 
   // The search pattern: across both beams at two heights above the tip, in
@@ -164,44 +155,19 @@ struct Fork {
   // With one_way, every pass across the beams in +x at 100 mm/s and no tip
   // search: a latency then shifts every edge alike, as the sensor position.
   Session MakeSession(bool one_way = false) const {
-    Session s;
-    s.sensor.beams_deg.clear();
-    s.sensor.beams = beams;
-    s.sensor.has_travel = false;
-    s.sensor.sigma_edge = kSigma;
-    s.tools.push_back(Tool{"pin", radius, std::nullopt});
-    const Eigen::Quaterniond down = base_from_sensor.rotation * Eigen::Quaterniond(0, 1, 0, 0);
-    int id = 0;
-    for (const Eigen::Vector3d& tilt :
-         {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.35, 0, 0), Eigen::Vector3d(0, -0.35, 0.8),
-          Eigen::Vector3d(-0.25, 0.25, 2.0)}) {
-      const Eigen::Quaterniond rotation =
-          Eigen::Quaterniond(Eigen::AngleAxisd(tilt.norm(), tilt.norm() > 0
-                                                                ? Eigen::Vector3d(tilt.normalized())
-                                                                : Eigen::Vector3d::UnitZ())) *
-          down;
-      for (double depth : {8.0, 20.0}) {
-        for (double y : {-3.0, 4.0}) {
-          const double speed = one_way ? 100.0 : y < 0 ? 50.0 : 200.0;
-          const Eigen::Vector3d a(-25.0, y, -depth), b(25.0, y, -depth);
-          s.observations.push_back(Pass("x" + std::to_string(id++), rotation, a, b, speed));
-          if (!one_way)
-            s.observations.push_back(Pass("x" + std::to_string(id++), rotation, b, a, speed));
-        }
-      }
-      if (one_way) continue;
-      // Up along the tool axis from 15 mm below the plane at the crossing.
-      const Eigen::Vector3d axis_S =
-          base_from_sensor.rotation.conjugate() * (rotation * -Eigen::Vector3d::UnitZ());
-      const Eigen::Vector3d tip(0.5, -0.5, 0.0);
-      s.observations.push_back(Pass("z" + std::to_string(id++), rotation, tip - 15.0 * axis_S,
-                                    tip + 15.0 * axis_S, 100.0));
-    }
-    Truth truth;
-    truth.base_from_sensor = base_from_sensor;
-    truth.tcp_in_flange = {{"pin", tcp_in_flange}};
-    s.truth = truth;
-    return s;
+    FixedBeamCellOptions options;
+    options.latency_ms = latency_ms;
+    std::mt19937_64 rng(1);
+    StatusOr<std::unique_ptr<FixedBeamCell>> cell =
+        FixedBeamCell::Create(MakeScenario(), options, &rng);
+    EXPECT_TRUE(cell.ok()) << cell.status().message();
+    SearchPattern pattern;
+    pattern.speeds_mm_s = one_way ? std::vector<double>{100.0} : std::vector<double>{50.0, 200.0};
+    pattern.two_way = !one_way;
+    pattern.tip_travel_mm = one_way ? 0.0 : 15.0;
+    StatusOr<Session> session = RunSearchPattern(pattern, cell->get());
+    EXPECT_TRUE(session.ok()) << session.status().message();
+    return *session;
   }
 };
 
@@ -302,6 +268,185 @@ TEST(FixedBeamTest, EstimatingTheLatencyNeedsAVelocityOtherThanZero) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
   EXPECT_NE(r.status().message().find("flange_velocity other than zero"), std::string::npos)
+      << r.status().message();
+}
+
+// The classic method and the joint estimate from it, on noise-free sessions
+// of the simulated unit: no start given.
+Session SimulatedFork(const Scenario& scenario, double latency_ms, const SearchPattern& pattern) {
+  FixedBeamCellOptions options;
+  options.latency_ms = latency_ms;
+  std::mt19937_64 rng(1);
+  StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, options, &rng);
+  EXPECT_TRUE(cell.ok()) << cell.status().message();
+  StatusOr<Session> session = RunSearchPattern(pattern, cell->get());
+  EXPECT_TRUE(session.ok()) << session.status().message();
+  return *session;
+}
+
+void ExpectExactWithoutObservability(const CalibrationResult& r) {
+  ASSERT_TRUE(r.truth_error.has_value());
+  EXPECT_LT(r.truth_error->tool_offset_mm[0].second.norm(), kExactMm);
+  EXPECT_LT(r.truth_error->sensor_p_mm, kExactMm);
+  EXPECT_LT(r.truth_error->sensor_rot_deg, 1e-6);
+}
+
+EstimateOptions WithMethod(Method method) {
+  EstimateOptions options;
+  options.method = method;
+  return options;
+}
+
+// Forks of 2-4 beams, at right and other angles, in one plane and in
+// several; random sensors and tools.
+std::vector<Scenario> ForkCells() {
+  std::vector<Scenario> cells;
+  const Fork fork;
+  cells.push_back(fork.MakeScenario());
+  const struct {
+    int beams;
+    double angle_deg, gap_mm;
+  } forks[] = {{2, 90.0, 0.0}, {2, 60.0, 5.0}, {3, 55.0, 0.0}, {4, 40.0, 3.0}};
+  std::mt19937_64 rng(11);
+  for (const auto& f : forks) {
+    ForkGeometry geometry;
+    geometry.beams = f.beams;
+    geometry.angle_deg = f.angle_deg;
+    geometry.plane_gap_mm = f.gap_mm;
+    geometry.sigma_edge = kSigma;
+    Scenario s = RandomForkScenario(geometry, &rng);
+    cells.push_back(s);
+  }
+  return cells;
+}
+
+TEST(FixedBeamClassicTest, RecoversNoiseFreeForksExactly) {
+  for (const Scenario& cell : ForkCells()) {
+    SCOPED_TRACE(cell.name + " with " + std::to_string(cell.sensor.NumBeams()) + " beams");
+    const Session s = SimulatedFork(cell, 0.0, SearchPattern());
+    const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    EXPECT_EQ(r->method, "classic");
+    ExpectExactWithoutObservability(*r);
+  }
+}
+
+TEST(FixedBeamClassicTest, JointStartsFromItAndRecoversTheLatency) {
+  for (const Scenario& cell : ForkCells()) {
+    SCOPED_TRACE(cell.name + " with " + std::to_string(cell.sensor.NumBeams()) + " beams");
+    const Session s = SimulatedFork(cell, 3.0, SearchPattern());
+    EstimateOptions options = WithMethod(Method::kJoint);
+    options.joint.estimate_latency = true;
+    const StatusOr<CalibrationResult> r = Estimate(s, options);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ExpectExact(*r);
+    ASSERT_TRUE(r->sensor_latency_ms.has_value());
+    EXPECT_NEAR(*r->sensor_latency_ms, 3.0, 1e-6);
+  }
+}
+
+// A right-angled planar fork fits a half-turned sensor alike: the joint
+// result says its start took the classic method's convention.
+TEST(FixedBeamClassicTest, TheJointResultNamesTheConventionOfASymmetricFork) {
+  const Session s = SimulatedFork(ForkScenario(ForkGeometry()), 0.0, SearchPattern());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kJoint));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExact(*r);
+  std::string initialization;
+  for (const auto& [key, note] : r->notes)
+    if (key == "initialization") initialization = note;
+  EXPECT_NE(initialization.find("half-turned sensor"), std::string::npos) << initialization;
+}
+
+// A known latency is corrected before the crossings are paired: exact again.
+TEST(FixedBeamClassicTest, CorrectsAKnownLatency) {
+  const Fork fork;
+  Session s = SimulatedFork(fork.MakeScenario(), fork.latency_ms, SearchPattern());
+  s.sensor.latency_ms = fork.latency_ms;
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExactWithoutObservability(*r);
+}
+
+// The pairs come from the edges' states and positions along the path, not
+// from the order they are written in.
+TEST(FixedBeamClassicTest, PairsEdgesWrittenInAnyOrder) {
+  const Fork fork;
+  Session s = SimulatedFork(fork.MakeScenario(), 0.0, SearchPattern());
+  const FixedBeamEdges before = PairLatchedEdges(s, FixedBeamClassicOptions());
+  std::mt19937_64 rng(5);
+  for (Observation& o : s.observations) std::shuffle(o.edges.begin(), o.edges.end(), rng);
+  const FixedBeamEdges after = PairLatchedEdges(s, FixedBeamClassicOptions());
+  EXPECT_EQ(after.crossings.size(), before.crossings.size());
+  EXPECT_EQ(after.unpaired.size(), before.unpaired.size());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ExpectExactWithoutObservability(*r);
+}
+
+// By hand: a pass blocked at flange x = 1 and cleared at x = 3 (latched 0.2
+// mm late at 100 mm/s with 2 ms known) crosses at x = 2; a clear edge of
+// another beam with no entry is unpaired.
+TEST(FixedBeamClassicTest, CrossingCentreByHand) {
+  Session s;
+  s.sensor.beams_deg.clear();
+  s.sensor.beams = {BeamLine(), BeamLine()};
+  s.sensor.has_travel = false;
+  s.sensor.latency_ms = 2.0;
+  s.tools.push_back(Tool{"pin", 1.0, std::nullopt});
+  Observation o;
+  o.id = "p0";
+  o.tool = "pin";
+  o.has_flange = false;
+  for (const auto& [beam, blocked, x] :
+       {std::tuple<int, bool, double>{0, false, 3.2}, {1, false, 0.5}, {0, true, 1.2}}) {
+    Edge e;
+    e.beam = beam;
+    e.blocked = blocked;
+    e.base_from_flange = Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(x, 0.0, 0.0));
+    e.flange_velocity = Eigen::Vector3d(100.0, 0.0, 0.0);
+    o.edges.push_back(e);
+  }
+  s.observations.push_back(o);
+  const FixedBeamEdges edges = PairLatchedEdges(s, FixedBeamClassicOptions());
+  ASSERT_EQ(edges.crossings.size(), 1u);
+  EXPECT_EQ(edges.crossings[0].beam, 0);
+  EXPECT_NEAR(edges.crossings[0].centre.x(), 2.0, 1e-12);
+  ASSERT_EQ(edges.unpaired.size(), 1u);
+  EXPECT_EQ(edges.unpaired[0].beam, 1);
+  EXPECT_NEAR(edges.unpaired[0].base_from_flange.translation.x(), 0.3, 1e-12);
+}
+
+// What the crossings cannot determine is exit 3, named.
+TEST(FixedBeamClassicTest, NamesWhatTheCrossingsLeaveUndetermined) {
+  const Fork fork;
+  SearchPattern one_orientation;
+  one_orientation.shanks_in_sensor = {{0.0, 0.0, 1.0}};
+  one_orientation.spins_deg = {0.0};
+  SearchPattern no_tip;
+  no_tip.tip_travel_mm = 0.0;
+  const struct {
+    SearchPattern pattern;
+    const char* words;
+  } cases[] = {{one_orientation, "two or more flange orientations"},
+               {no_tip, "its length along the axis is undetermined"}};
+  for (const auto& c : cases) {
+    const Session s = SimulatedFork(fork.MakeScenario(), 0.0, c.pattern);
+    for (Method method : {Method::kClassic, Method::kJoint}) {
+      const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(method));
+      ASSERT_FALSE(r.ok());
+      EXPECT_EQ(r.status().code(), StatusCode::kUnobservable);
+      EXPECT_NE(r.status().message().find(c.words), std::string::npos) << r.status().message();
+    }
+  }
+  // One beam alone: no sensor frame.
+  Scenario single = fork.MakeScenario();
+  single.sensor.beams.resize(1);
+  const Session s = SimulatedFork(single, 0.0, SearchPattern());
+  const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kClassic));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kUnobservable);
+  EXPECT_NE(r.status().message().find("two beams that are not parallel"), std::string::npos)
       << r.status().message();
 }
 
