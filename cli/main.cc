@@ -18,9 +18,11 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"demo",
        "Simulates the paper's scenario with the paper's sequence, estimates it with every method "
-       "and "
-       "prints truth, estimates, errors, robot moves and cycle time side by side.",
-       {"seed", "sigma_edge"},
+       "and prints truth, estimates, errors, robot moves and cycle time side by side. "
+       "--device=fixed-beam: a fixed fork of two beams, the standard search pattern at "
+       "--speed-mm-s with --latency-ms (not declared in the session), --sigma-edge the latch "
+       "noise along the path; the classic method, joint, and joint estimating the latency.",
+       {"device", "seed", "sigma_edge", "speed_mm_s", "latency_ms"},
        RunDemo},
       {"validate",
        "Reads and checks one session file (unknown keys are warnings; likely convention "

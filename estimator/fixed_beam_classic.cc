@@ -89,30 +89,42 @@ std::vector<OrientationGroup> GroupCrossings(const std::vector<BeamCrossing>& cr
   return groups;
 }
 
-// The centres of one beam at one orientation, each two-way pair (opposite
-// paths, centres apart along the path only) averaged into one: a latency
-// moves the two centres apart along the path, symmetrically, and a plane
-// through both would tilt.
-std::vector<Eigen::Vector3d> TwoWayCentres(const std::vector<BeamCrossing>& crossings,
-                                           const FixedBeamClassicOptions& options) {
-  std::vector<Eigen::Vector3d> centres;
+// The two-way pairs of the crossings of one beam at one orientation:
+// opposite paths, centres apart along the path only. partner[i] is i's
+// partner, i itself for a crossing without one.
+std::vector<size_t> TwoWayPartners(const std::vector<BeamCrossing>& crossings,
+                                   const FixedBeamClassicOptions& options) {
+  std::vector<size_t> partner(crossings.size());
+  std::iota(partner.begin(), partner.end(), size_t{0});
   std::vector<bool> used(crossings.size(), false);
   for (size_t i = 0; i < crossings.size(); ++i) {
     if (used[i]) continue;
     const BeamCrossing& a = crossings[i];
-    size_t partner = i;
-    for (size_t j = i + 1; j < crossings.size() && partner == i; ++j) {
+    for (size_t j = i + 1; j < crossings.size() && partner[i] == i; ++j) {
       const BeamCrossing& b = crossings[j];
       if (used[j] || !(a.path.dot(b.path) < -0.99)) continue;
       const Eigen::Vector3d apart = b.centre - a.centre;
       const double along = apart.dot(a.path);
       if (std::abs(along) <= options.two_way_along_mm &&
           (apart - along * a.path).norm() <= options.two_way_across_mm)
-        partner = j;
+        partner[i] = j;
     }
-    used[i] = used[partner] = true;
-    centres.push_back(0.5 * (a.centre + crossings[partner].centre));
+    used[i] = used[partner[i]] = true;
+    partner[partner[i]] = i;
   }
+  return partner;
+}
+
+// The centres of one beam at one orientation, each two-way pair averaged
+// into one: a latency moves the two centres apart along the path,
+// symmetrically, and a plane through both would tilt.
+std::vector<Eigen::Vector3d> TwoWayCentres(const std::vector<BeamCrossing>& crossings,
+                                           const FixedBeamClassicOptions& options) {
+  std::vector<Eigen::Vector3d> centres;
+  const std::vector<size_t> partner = TwoWayPartners(crossings, options);
+  for (size_t i = 0; i < crossings.size(); ++i)
+    if (partner[i] >= i)
+      centres.push_back(0.5 * (crossings[i].centre + crossings[partner[i]].centre));
   return centres;
 }
 
@@ -422,7 +434,8 @@ FixedBeamEdges PairLatchedEdges(const Session& session, const FixedBeamClassicOp
               tool, k, entry->base_from_flange->rotation.toRotationMatrix(),
               0.5 * (CorrectedPosition(*entry, latency_ms) + CorrectedPosition(*e, latency_ms)),
               velocity.isZero() ? Eigen::Vector3d(Eigen::Vector3d::Zero())
-                                : Eigen::Vector3d(velocity.normalized())});
+                                : Eigen::Vector3d(velocity.normalized()),
+              velocity.norm()});
         } else {
           if (entry) unpaired(entry);
           unpaired(e);
@@ -433,6 +446,29 @@ FixedBeamEdges PairLatchedEdges(const Session& session, const FixedBeamClassicOp
     }
   }
   return out;
+}
+
+std::optional<double> TwoWayLatencyMs(const Session& session,
+                                      const FixedBeamClassicOptions& options) {
+  if (!options.Check().ok()) return std::nullopt;
+  std::vector<double> latencies_ms;
+  for (const OrientationGroup& g : GroupCrossings(PairLatchedEdges(session, options).crossings,
+                                                  session.sensor.NumBeams(), options))
+    for (const std::vector<BeamCrossing>& crossings : g.crossings) {
+      const std::vector<size_t> partner = TwoWayPartners(crossings, options);
+      for (size_t i = 0; i < crossings.size(); ++i) {
+        const BeamCrossing& a = crossings[i];
+        const BeamCrossing& b = crossings[partner[i]];
+        if (partner[i] <= i || !(a.speed_mm_s > 0.0 && b.speed_mm_s > 0.0)) continue;
+        // a.centre = c + |v_a| tau a.path, b.centre = c - |v_b| tau a.path.
+        const double along = (a.centre - b.centre).dot(a.path);
+        latencies_ms.push_back(1e3 * along / (a.speed_mm_s + b.speed_mm_s));
+      }
+    }
+  if (latencies_ms.empty()) return std::nullopt;
+  auto middle = latencies_ms.begin() + latencies_ms.size() / 2;
+  std::nth_element(latencies_ms.begin(), middle, latencies_ms.end());
+  return *middle;
 }
 
 StatusOr<CalibrationResult> EstimateFixedBeamClassic(const Session& session,

@@ -8,6 +8,7 @@
 #define BEAMCAL_ESTIMATOR_FIXED_BEAM_CLASSIC_H_
 
 #include <Eigen/Core>
+#include <optional>
 #include <vector>
 
 #include "core/option_check.h"
@@ -62,6 +63,7 @@ struct BeamCrossing {
   Eigen::Matrix3d flange_rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   Eigen::Vector3d path = Eigen::Vector3d::Zero();  // Unit flange velocity; 0 without one.
+  double speed_mm_s = 0.0;                         // |flange velocity|; 0 without one.
 };
 
 // An edge not paired into a crossing (its pass starts or ends with the beam
@@ -85,6 +87,14 @@ struct FixedBeamEdges {
 // velocity's direction; file order without one); a blocked edge pairs with
 // the next clear one of its beam.
 FixedBeamEdges PairLatchedEdges(const Session& session, const FixedBeamClassicOptions& options);
+
+// The latency the two-way crossings show beyond the session's known one, ms:
+// a latched position is late by v tau along the path, so the centres of a
+// crossing one way and back lie 2 |v| tau apart along it. The median over
+// the two-way pairs with velocities (a pair spoilt by noise does not move
+// it); none without such a pair. The joint estimate's start for the latency.
+std::optional<double> TwoWayLatencyMs(
+    const Session& session, const FixedBeamClassicOptions& options = FixedBeamClassicOptions());
 
 // The classic estimate of sensor frame and tool offsets. Unobservable (exit
 // 3) naming what is missing where the crossings cannot determine it.

@@ -245,6 +245,14 @@ bool AnyLocated(const Session& session) {
   return false;
 }
 
+// An unknown latency of 5 ms at 250 mm/s moves every edge 1.25 mm: a start
+// the robust fit can lose its way from.
+double StartLatencyMs(const Session& session, const JointEstimatorOptions& options) {
+  const double known_ms = session.sensor.latency_ms.value_or(0.0);
+  if (!options.estimate_latency || !HasLatchedEdges(session)) return known_ms;
+  return known_ms + TwoWayLatencyMs(session).value_or(0.0);
+}
+
 StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
                                                     const Session& with_points,
                                                     const JointEstimatorOptions& options,
@@ -257,7 +265,11 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
   // closed form or the linear start: its own classic method starts it.
   if (options.initialization == Initialization::kAuto && HasLatchedEdges(session) &&
       !AnyLocated(session)) {
-    StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(session);
+    // At the start's latency: the classic method's one-way tip edges would
+    // otherwise put the tool |v| tau long.
+    Session at_start_latency = session;
+    at_start_latency.sensor.latency_ms = StartLatencyMs(session, options);
+    StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(at_start_latency);
     if (!classic.ok()) return classic.status();
     *method = "classic";
     for (const auto& [key, note] : classic->notes)
@@ -351,10 +363,8 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
   if (!initial->AllFinite())
     return Status::NotConverged(
         "the initial estimate is not finite (the data overflow the arithmetic)");
-  // The initializers know nothing of the latency: it starts where the
-  // session puts it.
   if (options.initialization != Initialization::kGiven)
-    initial->latency_ms = session.sensor.latency_ms.value_or(0.0);
+    initial->latency_ms = StartLatencyMs(session, options);
   est.initial = *initial;
   state->parameters = *initial;
   return Status::Ok();

@@ -122,10 +122,15 @@ CalibrationParameters ParametersFrom(const Session& session, const CalibrationRe
 // none) without the edges.
 Session LocatedPointsSession(const Session& session);
 
+// The latency the estimate starts from: the session's, and where it is
+// estimated, plus what the two-way crossings of latched edges show
+// (TwoWayLatencyMs).
+double StartLatencyMs(const Session& session, const JointEstimatorOptions& options);
+
 // InitialEstimate() on `with_points`: the session's located TCPs, so that both
 // algebraic methods see points (the session itself when every observation has
 // one). A session of latched edges alone (a fixed-beam unit) starts from the
-// classic method (fixed_beam_classic.h) instead.
+// classic method (fixed_beam_classic.h) instead, at StartLatencyMs.
 StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
                                                     const Session& with_points,
                                                     const JointEstimatorOptions& options,

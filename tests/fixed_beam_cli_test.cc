@@ -58,5 +58,33 @@ TEST_F(FixedBeamCliTest, RefusesTheActuatedSensorsFlags) {
       2);
 }
 
+TEST_F(FixedBeamCliTest, DemoShowsTheClassicMethodBesideTheJointEstimate) {
+  const CommandOutput demo = RunBeamcal("demo --device=fixed-beam");
+  ASSERT_EQ(demo.exit_code, 0) << demo.err;
+  for (const char* text :
+       {"truth", "classic", "joint +latency", "passes", "cycle time", "|dt| mm", "latency ms"})
+    EXPECT_NE(demo.out.find(text), std::string::npos) << text;
+  EXPECT_EQ(demo.out.find("failed"), std::string::npos) << demo.out;
+  // 3 ms at 100 mm/s puts the one-way tip edges 0.3 mm late, 30 sigma: the
+  // methods that do not model the latency are refused, the one that
+  // estimates it is not.
+  const CommandOutput late = RunBeamcal("demo --device=fixed-beam --latency-ms=3");
+  ASSERT_EQ(late.exit_code, 0) << late.err;
+  EXPECT_NE(late.out.find("classic failed: "), std::string::npos) << late.out;
+  EXPECT_NE(late.out.find("joint failed: "), std::string::npos) << late.out;
+  EXPECT_EQ(late.out.find("joint +latency failed"), std::string::npos) << late.out;
+}
+
+TEST_F(FixedBeamCliTest, DemoRefusesTheFixedBeamFlagsWithoutTheDevice) {
+  for (const char* args : {"demo --latency-ms=3", "demo --speed-mm-s=50"}) {
+    const CommandOutput r = RunBeamcal(args);
+    EXPECT_EQ(r.exit_code, 2) << args;
+    EXPECT_NE(r.err.find("is for demo --device=fixed-beam"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(RunBeamcal("demo --device=fixed-beam --speed-mm-s=0").exit_code, 2);
+  EXPECT_EQ(RunBeamcal("demo --device=fixed-beam --sigma-edge=0").exit_code, 2);
+  EXPECT_EQ(RunBeamcal("demo --device=fixed").exit_code, 2);
+}
+
 }  // namespace
 }  // namespace beamcal
