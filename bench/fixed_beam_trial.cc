@@ -22,6 +22,7 @@ StatusOr<TrialSession> FixedBeamSearch(const Scenario& cell, const FixedBeamTria
   FixedBeamCellOptions cell_options;
   cell_options.latency_ms = options.latency_ms;
   cell_options.jitter_ms = options.jitter_ms;
+  cell_options.path_mm = options.path_mm;
   StatusOr<std::unique_ptr<FixedBeamCell>> unit = FixedBeamCell::Create(cell, cell_options, rng);
   if (!unit.ok()) return unit.status();
   SearchPattern pattern;
@@ -30,6 +31,7 @@ StatusOr<TrialSession> FixedBeamSearch(const Scenario& cell, const FixedBeamTria
   if (!session.ok()) return session.status();
   TrialSession trial;
   trial.session = std::move(*session);
+  if (options.path_mm > 0.0) trial.session.robot = RobotNoise{options.path_mm, 0.0};
   trial.robot_poses = static_cast<int>(trial.session.observations.size());
   trial.cycle_time_s = (*unit)->ElapsedSeconds();
   trial.latency_ms = options.latency_ms;

@@ -22,6 +22,10 @@ struct FixedBeamTrialOptions {
   // along the path, the noise the model whitens; the session declares that
   // as sigma_edge. > 0.
   double jitter_ms = 0.1;
+  // The robot's path repeatability: each latched position off by N(0,
+  // path_mm) per axis of {B}; the session declares it as robot.sigma_p. 0
+  // or >= RobotNoise::kMinSigmaMm.
+  double path_mm = 0.0;
 
   double SigmaEdgeMm() const { return speed_mm_s * jitter_ms * 1e-3; }
 };

@@ -56,7 +56,11 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   BEAMCAL_RETURN_IF_ERROR(InRange("--beam-width", FLAGS_beam_width, 0.0, 10.0, "mm"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--latency-ms", FLAGS_latency_ms, 0.0, 1000.0, "ms"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--jitter-ms", FLAGS_jitter_ms, 0.0, 100.0, "ms"));
-  BEAMCAL_RETURN_IF_ERROR(InRange("--path-mm", FLAGS_path_mm, 0.0, 5.0, "mm"));
+  // The path noise is declared as the session's robot noise, so it is 0 or
+  // in the reader's range of a repeatability.
+  if (FLAGS_path_mm != 0.0)
+    BEAMCAL_RETURN_IF_ERROR(InRange("--path-mm", FLAGS_path_mm, RobotNoise::kMinSigmaMm,
+                                    RobotNoise::kMaxSigmaMm, "mm (or 0)"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--fork-beams", FLAGS_fork_beams, 2, 8, "beams"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--fork-gap-mm", FLAGS_fork_gap_mm, 0.0, 50.0, "mm"));
   if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
@@ -92,8 +96,11 @@ int RunSimulateFixedBeam() {
       FLAGS_scenario == "random" ? RandomForkScenario(run->fork, &rng) : ForkScenario(run->fork);
   StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);
   if (!cell.ok()) return Fail(cell.status());
-  const StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());
+  StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());
   if (!session.ok()) return Fail(session.status());
+  // The path noise is the robot's repeatability at each latch, a shift of
+  // the latched position alone: the session's robot noise says so.
+  if (FLAGS_path_mm > 0.0) session->robot = RobotNoise{FLAGS_path_mm, 0.0};
   const StatusOr<std::string> text = SessionToJson(*session);
   if (!text.ok()) return Fail(text.status());
   const Status written = WriteOut(FLAGS_out, *text);

@@ -52,6 +52,34 @@ TEST(FixedBeamAccuracyTest, JointIsEfficientAndHonestWithTheLatencyEstimated) {
   EXPECT_NEAR(a.mean_nees, 10.0, 1.5);
 }
 
+// The robot's path repeatability at every latch (0.02 mm per axis of {B},
+// as large as the timing noise along the path and larger across it),
+// declared as robot.sigma_p: the model carries it per latch. 300 sessions:
+// the mean of |dt|^2 / trace(CRLB_t) has a standard error of about
+// sqrt(2 / 3 / 300) = 4.7%, so 3 of them is 14%; the mean NEES of 10
+// unknowns one of sqrt(2 * 10 / 300) / 10 = 2.6%, inside 15%.
+TEST(FixedBeamAccuracyTest, JointIsEfficientAndHonestWithThePathNoiseDeclared) {
+  FixedBeamTrialOptions trial = TrialOptions();
+  trial.path_mm = 0.02;
+  JointEstimatorOptions options;
+  options.estimate_latency = true;
+  const Accuracy a = MonteCarloOver(
+      300, 17, RandomFork,
+      [&](Scenario* cell, std::mt19937_64* rng) {
+        StatusOr<TrialSession> t = FixedBeamSearch(*cell, trial, rng);
+        EXPECT_TRUE(t.ok()) << t.status().message();
+        return t->session;
+      },
+      options, trial.latency_ms);
+  std::cout << "fixed-beam joint with path noise " << trial.path_mm << " mm over " << a.sessions
+            << " sessions: mean |dt|^2/CRLB " << a.mean_ratio_to_bound << ", mean NEES "
+            << a.mean_nees << " (dof 10), RMSE " << a.rmse_mm << " mm against the bound's "
+            << a.bound_rmse_mm << " mm\n";
+  EXPECT_EQ(a.sessions, 300);
+  EXPECT_NEAR(a.mean_ratio_to_bound, 1.0, 0.14);
+  EXPECT_NEAR(a.mean_nees, 10.0, 1.5);
+}
+
 // The classic method knows no latency. Its crossings are two-way, so their
 // centres cancel it; its tip edges are one-way, each latched |v| tau later
 // along the shank, away from the TCP: the tool comes out |v| tau = 0.3 mm
