@@ -39,3 +39,15 @@ add_test(NAME InstallAndConsume
                  -DWORK_DIR=${PROJECT_BINARY_DIR}/install_consumer
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
 set_tests_properties(InstallAndConsume PROPERTIES LABELS install TIMEOUT 600)
+
+# Fixed-beam sessions made by an implementation of the physics of its own
+# (tests/external_fixed_beam.py, Python's standard library only), estimated
+# by the program (label "accuracy": a Monte Carlo of 40 sessions).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME ExternalFixedBeamSessions
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_fixed_beam.py
+                   --beamcal=$<TARGET_FILE:beamcal> --sessions=40 --seed=7
+                   --keep=${PROJECT_BINARY_DIR}/external_fixed_beam)
+  set_tests_properties(ExternalFixedBeamSessions PROPERTIES LABELS accuracy TIMEOUT 600)
+endif()
