@@ -4,6 +4,7 @@
 
 #include <Eigen/QR>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -86,9 +87,20 @@ TEST(CircleFitTest, SimilarityInvariance) {
     const StatusOr<CircleFitSummary> a = FitCircle(p, Fit(m));
     const StatusOr<CircleFitSummary> b = FitCircle(q, Fit(m));
     ASSERT_TRUE(a.ok() && b.ok());
-    EXPECT_LT((b->circle.center - (scale * (rot * a->circle.center) + shift)).norm(), 1e-8)
+    // The algebraic fits are closed forms: their two answers differ by
+    // rounding times the conditioning, well inside 1e-8 mm. The geometric
+    // fit is an iteration that also stops where no step lowers the cost,
+    // and a minimum can be located only to about sqrt(eps) of its scale
+    // (the cost rises by the square of the distance from it, and a rise
+    // below eps of the cost is rounding): sqrt(eps) times the radius, 2.6e-6
+    // mm here, for each of the two fits.
+    const double tolerance =
+        m == CircleFitMethod::kGeometric
+            ? 2.0 * std::sqrt(std::numeric_limits<double>::epsilon()) * b->circle.radius
+            : 1e-8;
+    EXPECT_LT((b->circle.center - (scale * (rot * a->circle.center) + shift)).norm(), tolerance)
         << CircleFitMethodName(m);
-    EXPECT_NEAR(b->circle.radius, scale * a->circle.radius, 1e-8);
+    EXPECT_NEAR(b->circle.radius, scale * a->circle.radius, tolerance) << CircleFitMethodName(m);
   }
 }
 
