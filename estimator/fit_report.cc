@@ -232,6 +232,13 @@ void AddSessionWarnings(const Session& session, MeasurementKind measurements,
         "the session gives no noise level (sensor.sigma_tcp, sensor.sigma_edge): estimated from "
         "the residuals as " +
         FormatNumber("%.3g", residual_rms_mm) + " mm, so the fit cannot be checked against it");
+  // One variance factor scales all the noise then, the robot's with the
+  // sensor's: the robot's declared share is not used (issue 17).
+  if (!SessionGivesNoise(session, measurements) && session.HasRobotNoise())
+    result->warnings.push_back(
+        "the session declares the robot's pose noise (robot) but not the sensor's: the declared "
+        "robot noise is not used, and one noise level estimated from the residuals stands for "
+        "both; declare the sensor's noise too for the robot's to count");
 }
 
 }  // namespace beamcal

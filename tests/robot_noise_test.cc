@@ -147,6 +147,34 @@ TEST(RobotNoiseTest, ZeroRobotNoiseGivesTodaysResultsExactly) {
   }
 }
 
+// With the sensor's noise not declared, one variance factor stands for all
+// of it: a declared robot noise is not used (the estimate is the one
+// without it), and the result says so.
+TEST(RobotNoiseTest, RobotNoiseWithoutTheSensorsIsNotUsedAndSaysSo) {
+  std::mt19937_64 rng(11);
+  const Scenario s = RandomScenario(&rng);
+  GeneralMotionOptions g;
+  g.robot = RobotNoise{0.02, 0.005};
+  Session declared = MakeGeneralSession(s, g, &rng);
+  ASSERT_TRUE(declared.robot.has_value());
+  declared.sensor.sigma_tcp.reset();
+  declared.sensor.sigma_tcp_xyz.reset();
+  Session plain = declared;
+  plain.robot.reset();
+  const StatusOr<CalibrationResult> a = EstimateJoint(declared, JointEstimatorOptions());
+  const StatusOr<CalibrationResult> b = EstimateJoint(plain, JointEstimatorOptions());
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  EXPECT_EQ(a->tools[0].offset, b->tools[0].offset);
+  const auto says = [](const CalibrationResult& r) {
+    for (const std::string& w : r.warnings)
+      if (w.find("the declared robot noise is not used") != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(says(*a));
+  EXPECT_FALSE(says(*b));
+}
+
 // The whitening of a point without robot noise is diag(1 / sigma) itself:
 // the residual is (predicted - measured) / sigma per axis.
 TEST(RobotNoiseTest, PointWithoutRobotNoiseIsWhitenedPerAxis) {
