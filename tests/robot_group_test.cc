@@ -23,6 +23,20 @@ namespace {
 Eigen::Matrix3d RotZ90() { return (Eigen::Matrix3d() << 0, -1, 0, 1, 0, 0, 0, 0, 1).finished(); }
 Eigen::Matrix3d RotX90() { return (Eigen::Matrix3d() << 1, 0, 0, 0, 0, -1, 0, 1, 0).finished(); }
 
+// The paper plan's session on a simulated cell whose robot has 0.02 mm and
+// 0.005 deg of repeatability (declared), the sensor noise-free.
+void NoiseFreeWithRobotNoise(uint64_t seed, const std::string& scenario, Session* session) {
+  SimulationOptions o;
+  o.scenario = scenario;
+  o.seed = seed;
+  o.noise_free = true;
+  o.cell.robot_repeatability_mm = 0.02;
+  o.cell.robot_repeatability_deg = 0.005;
+  const StatusOr<SimulationRun> run = Simulate(o);
+  ASSERT_TRUE(run.ok() && run->procedure.status.ok());
+  *session = run->trial.session;
+}
+
 // Two located TCPs at one logged pose (R_S = Rz(90), R_F = Rx(90), t = (0,
 // 0, 300)), each measured as predicted - d_i.
 struct TwoLocates {
@@ -145,13 +159,8 @@ TEST(RobotGroupTest, RobotPoseJacobianOfALocatedTcpIsTheClosedForm) {
 // differences, h = 1e-4 mm and 1e-6 rad: their truncation is h^2 times the
 // residual's curvature, far below 1e-4 of a derivative of order 1-1000).
 TEST(RobotGroupTest, RobotPoseJacobianOfAnEdgeIsTheFlangePerturbation) {
-  SimulationOptions o;
-  o.noise_free = true;
-  o.cell.robot_repeatability_mm = 0.02;
-  o.cell.robot_repeatability_deg = 0.005;
-  const StatusOr<SimulationRun> run = Simulate(o);
-  ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-  const Session& session = run->trial.session;
+  Session session;
+  ASSERT_NO_FATAL_FAILURE(NoiseFreeWithRobotNoise(1, "paper", &session));
   const CalibrationParameters x = TruthOf(session);
   ProblemOptions options = ProblemOptions::WithNoiseOf(session);
   options.measurements = MeasurementKind::kEdges;
@@ -200,13 +209,8 @@ TEST(RobotGroupTest, RobotPoseJacobianOfAnEdgeIsTheFlangePerturbation) {
 // displaced by delta is the sensor displaced by -delta) and C the robot's
 // covariance of the TCP in {B} (RobotNoiseCovariance with R_S = I).
 TEST(RobotGroupTest, ShiftInformationIsTheMarginalOfEachStay) {
-  SimulationOptions o;
-  o.noise_free = true;
-  o.cell.robot_repeatability_mm = 0.02;
-  o.cell.robot_repeatability_deg = 0.005;
-  const StatusOr<SimulationRun> run = Simulate(o);
-  ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-  const Session& session = run->trial.session;
+  Session session;
+  ASSERT_NO_FATAL_FAILURE(NoiseFreeWithRobotNoise(1, "paper", &session));
   const CalibrationParameters x = TruthOf(session);
   ProblemOptions options = ProblemOptions::WithNoiseOf(session);
   options.measurements = MeasurementKind::kEdges;
@@ -251,15 +255,8 @@ TEST(RobotGroupTest, ShiftInformationIsTheMarginalOfEachStay) {
 // that takes the robot as exact.
 TEST(RobotGroupTest, NoiseFreeEdgesAreRecoveredExactlyWithRobotNoiseDeclared) {
   for (uint64_t seed : {1, 2, 3}) {
-    SimulationOptions o;
-    o.scenario = "random";
-    o.seed = seed;
-    o.noise_free = true;
-    o.cell.robot_repeatability_mm = 0.02;
-    o.cell.robot_repeatability_deg = 0.005;
-    const StatusOr<SimulationRun> run = Simulate(o);
-    ASSERT_TRUE(run.ok() && run->procedure.status.ok());
-    Session session = run->trial.session;
+    Session session;
+    ASSERT_NO_FATAL_FAILURE(NoiseFreeWithRobotNoise(seed, "random", &session));
     const CalibrationParameters truth = TruthOf(session);
     JointEstimatorOptions edges;
     edges.measurements = MeasurementKind::kEdges;
