@@ -99,6 +99,17 @@ class Cell {
   virtual double ElapsedSeconds() const = 0;
 };
 
+// A fixed-beam unit (FORMAT.md "Fixed-beam sensors", the driver's `pass`
+// request): the robot moves the flange straight from `from` to `to` (same
+// orientation) at speed_mm_s and the controller latches every beam
+// transition on the way, in the order met.
+class PassCell {
+ public:
+  virtual ~PassCell() = default;
+  virtual StatusOr<std::vector<Edge>> Pass(const Pose& from, const Pose& to, double speed_mm_s) = 0;
+  virtual double ElapsedSeconds() const = 0;
+};
+
 }  // namespace beamcal
 
 #endif  // BEAMCAL_CORE_CELL_H_

@@ -224,43 +224,35 @@ Eigen::Vector3d ForkPassDirection(const SensorSpec& sensor) {
   return Eigen::Vector3d::UnitZ().cross(along);
 }
 
-StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* cell) {
+StatusOr<std::vector<PlannedPass>> SearchPatternPasses(const SearchPattern& pattern,
+                                                       const SensorSpec& sensor,
+                                                       const Pose& base_from_sensor,
+                                                       const Eigen::Vector3d& tcp_in_flange) {
   BEAMCAL_RETURN_IF_ERROR(pattern.Check());
-  const Scenario& scenario = cell->scenario();
-  const ToolTruth& tool = scenario.tools.front();
-  Session session = scenario.SessionSkeleton();
-  const Eigen::Vector3d centre = ForkCentre(scenario.sensor);
+  if (sensor.NumBeams() < 1) return Status::InvalidInput("a search pattern needs a beam");
+  const Eigen::Vector3d centre = ForkCentre(sensor);
   const Eigen::Vector3d down(0.0, 0.0, -1.0);
   const Eigen::Vector3d direction =
-      pattern.pass_direction_in_sensor.value_or(ForkPassDirection(scenario.sensor));
+      pattern.pass_direction_in_sensor.value_or(ForkPassDirection(sensor));
   const Eigen::Vector3d ahead = (direction - direction.z() * Eigen::Vector3d::UnitZ()).normalized();
   const Eigen::Vector3d beside = Eigen::Vector3d::UnitZ().cross(ahead);
 
-  int id = 0;
+  std::vector<PlannedPass> passes;
   // One pass of the TCP from from_S to to_S (in {S}) at the rotation `rotation`.
   auto pass = [&](const Eigen::Quaterniond& rotation, const Eigen::Vector3d& from_S,
-                  const Eigen::Vector3d& to_S, double speed, const char* stage) -> Status {
-    const Pose from = FlangeForTcp(scenario.base_from_sensor, rotation, tool.tcp_in_flange, from_S);
-    const Pose to = FlangeForTcp(scenario.base_from_sensor, rotation, tool.tcp_in_flange, to_S);
-    StatusOr<std::vector<Edge>> edges = cell->Pass(from, to, speed);
-    if (!edges.ok()) return edges.status();
-    const std::string name = "p" + std::to_string(id++);
-    if (edges->empty()) return Status::Ok();
-    Observation o;
-    o.id = name;
-    o.tool = tool.name;
-    o.stage = stage;
-    o.has_flange = false;
-    o.edges = std::move(*edges);
-    o.base_from_flange = *o.edges.front().base_from_flange;
-    session.observations.push_back(std::move(o));
-    return Status::Ok();
+                  const Eigen::Vector3d& to_S, double speed, const char* stage) {
+    PlannedPass p;
+    p.from = FlangeForTcp(base_from_sensor, rotation, tcp_in_flange, from_S);
+    p.to = FlangeForTcp(base_from_sensor, rotation, tcp_in_flange, to_S);
+    p.speed_mm_s = speed;
+    p.stage = stage;
+    passes.push_back(std::move(p));
   };
 
   for (size_t i = 0; i < pattern.shanks_in_sensor.size(); ++i) {
     const Eigen::Quaterniond rotation =
-        FlangePoseForTcp(scenario.base_from_sensor, tool.tcp_in_flange, centre,
-                         pattern.shanks_in_sensor[i], pattern.spins_deg[i] * kDegToRad)
+        FlangePoseForTcp(base_from_sensor, tcp_in_flange, centre, pattern.shanks_in_sensor[i],
+                         pattern.spins_deg[i] * kDegToRad)
             .rotation;
     for (double depth : pattern.depths_mm) {
       for (size_t j = 0; j < pattern.offsets_mm.size(); ++j) {
@@ -268,17 +260,49 @@ StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* 
         const Eigen::Vector3d middle = centre + depth * down + pattern.offsets_mm[j] * beside;
         const Eigen::Vector3d a = middle - pattern.span_mm * ahead;
         const Eigen::Vector3d b = middle + pattern.span_mm * ahead;
-        BEAMCAL_RETURN_IF_ERROR(pass(rotation, a, b, speed, "cross"));
-        if (pattern.two_way) BEAMCAL_RETURN_IF_ERROR(pass(rotation, b, a, speed, "cross"));
+        pass(rotation, a, b, speed, "cross");
+        if (pattern.two_way) pass(rotation, b, a, speed, "cross");
       }
     }
     if (pattern.tip_travel_mm > 0.0) {
       const Eigen::Vector3d shank = pattern.shanks_in_sensor[i].normalized();
-      BEAMCAL_RETURN_IF_ERROR(pass(rotation, centre - pattern.tip_travel_mm * shank,
-                                   centre + pattern.tip_travel_mm * shank,
-                                   pattern.speeds_mm_s.front(), "tip"));
+      pass(rotation, centre - pattern.tip_travel_mm * shank, centre + pattern.tip_travel_mm * shank,
+           pattern.speeds_mm_s.front(), "tip");
     }
   }
+  return passes;
+}
+
+Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool, PassCell* cell,
+                 Session* session, int first_index,
+                 const std::function<Status(const Session&)>& after_pass) {
+  for (size_t k = 0; k < passes.size(); ++k) {
+    const PlannedPass& p = passes[k];
+    StatusOr<std::vector<Edge>> edges = cell->Pass(p.from, p.to, p.speed_mm_s);
+    if (!edges.ok()) return edges.status();
+    if (!edges->empty()) {
+      Observation o;
+      o.id = "p" + std::to_string(first_index + static_cast<int>(k));
+      o.tool = tool;
+      o.stage = p.stage;
+      o.has_flange = false;
+      o.edges = std::move(*edges);
+      o.base_from_flange = *o.edges.front().base_from_flange;
+      session->observations.push_back(std::move(o));
+    }
+    if (after_pass) BEAMCAL_RETURN_IF_ERROR(after_pass(*session));
+  }
+  return Status::Ok();
+}
+
+StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* cell) {
+  const Scenario& scenario = cell->scenario();
+  const ToolTruth& tool = scenario.tools.front();
+  StatusOr<std::vector<PlannedPass>> passes =
+      SearchPatternPasses(pattern, scenario.sensor, scenario.base_from_sensor, tool.tcp_in_flange);
+  if (!passes.ok()) return passes.status();
+  Session session = scenario.SessionSkeleton();
+  BEAMCAL_RETURN_IF_ERROR(RunPasses(*passes, tool.name, cell, &session));
   return session;
 }
 

@@ -13,12 +13,14 @@
 #define BEAMCAL_SIM_FIXED_BEAM_CELL_H_
 
 #include <Eigen/Core>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "core/cell.h"
 #include "core/geometry.h"
 #include "core/session.h"
 #include "core/status.h"
@@ -63,7 +65,7 @@ struct FixedBeamCellOptions {
   Status Check() const;
 };
 
-class FixedBeamCell {
+class FixedBeamCell : public PassCell {
  public:
   // The cell of `scenario` (no travel, beams from sensor.beams or
   // beams_deg) with its first tool mounted. All randomness comes from `rng`,
@@ -76,9 +78,9 @@ class FixedBeamCell {
   // speed_mm_s, and every beam transition on the way in the order met, each
   // with its latched flange pose and the flange velocity. InvalidInput for a
   // pass that turns the flange, has no length or no positive speed.
-  StatusOr<std::vector<Edge>> Pass(const Pose& from, const Pose& to, double speed_mm_s);
+  StatusOr<std::vector<Edge>> Pass(const Pose& from, const Pose& to, double speed_mm_s) override;
 
-  double ElapsedSeconds() const { return elapsed_s_; }
+  double ElapsedSeconds() const override { return elapsed_s_; }
   const Scenario& scenario() const { return scenario_; }
 
  private:
@@ -127,9 +129,36 @@ Eigen::Vector3d ForkCentre(const SensorSpec& sensor);
 // angle.
 Eigen::Vector3d ForkPassDirection(const SensorSpec& sensor);
 
+// One straight pass, as flange poses in {B} (same rotation).
+struct PlannedPass {
+  Pose from;
+  Pose to;
+  double speed_mm_s = 100.0;
+  std::string stage;  // "cross" or "tip"
+};
+
+// The pattern's passes laid out for a nominal cell: the sensor's beams, its
+// pose in {B} and the tool offset the passes are aimed with (the truth in
+// simulation, the nominal values on a real cell).
+StatusOr<std::vector<PlannedPass>> SearchPatternPasses(const SearchPattern& pattern,
+                                                       const SensorSpec& sensor,
+                                                       const Pose& base_from_sensor,
+                                                       const Eigen::Vector3d& tcp_in_flange);
+
+// Runs `passes` on `cell` in order; appends to `session` one observation per
+// pass that met a beam: id "p<k>" with k = first_index + the pass's index,
+// tool `tool`, stage, edges, base_from_flange the first edge's flange,
+// has_flange false. `after_pass` (may be empty) is called after every pass
+// with the session so far (a run log saves it there); a non-OK status from
+// it stops the run.
+Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool, PassCell* cell,
+                 Session* session, int first_index = 0,
+                 const std::function<Status(const Session&)>& after_pass = {});
+
 // The session of the pattern run on `cell`: one observation per pass with
 // its edges (a pass that met no beam gives none), the scenario's sensor,
-// tools and truth.
+// tools and truth. SearchPatternPasses at the scenario's truth, then
+// RunPasses.
 StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* cell);
 
 }  // namespace beamcal
