@@ -110,20 +110,29 @@ const std::vector<Command>& Commands() {
        "cell\"); every locate is saved to --session before the next move, and the same command "
        "resumes. --plan=check runs the check plan against --calibration instead and then checks "
        "the log as `beamcal check` does (the report to --out; exit 0 ok, 5 out of tolerance or "
-       "sensor moved; --update).",
+       "sensor moved; --update). A fixed-beam session (sensor without travel) runs the search "
+       "pattern's passes at --speed-mm-s through a driver offering `pass`, aimed with the log's "
+       "nominal.tools offset from where the driver's flange holds the TCP at the fork's centre; "
+       "each pass is saved before the next.",
        {"session", "driver", "plan", "target_mm", "two_way", "method", "driver_timeout_s",
-        "calibration", "tool", "tolerance_mm", "alpha", "update", "out"},
+        "calibration", "tool", "tolerance_mm", "alpha", "update", "speed_mm_s", "out"},
        RunRun,
        {{"plan", "paper | minimal (calibrate), or check (check against --calibration)."},
         {"out", "The result file (paper, minimal) or the check report (check)."},
         {"tool", "Tool to check (default: the calibration's first)."}}},
       {"sim-driver",
        "Serves the simulated cell over the driver protocol on stdin/stdout or 127.0.0.1:PORT, with "
-       "fault injection; --header writes the cell's session header.",
-       {"scenario", "seed", "sigma_edge", "two_way", "listen", "capabilities", "fail_after",
-        "fault", "fault_at", "header", "tool_shift", "sensor_shift", "tool"},
+       "fault injection; --header writes the cell's session header. --device=fixed-beam serves "
+       "the fork unit of `simulate --device=fixed-beam` (capability pass; --fork-*, "
+       "--latency-ms, --jitter-ms, --path-mm, --beam-width), its TCP at the fork's centre at the "
+       "start; its header gives nominal.tools, the true offsets rounded to mm.",
+       {"device",       "scenario",       "seed",       "sigma_edge", "two_way", "listen",
+        "capabilities", "fail_after",     "fault",      "fault_at",   "header",  "tool_shift",
+        "sensor_shift", "tool",           "latency_ms", "jitter_ms",  "path_mm", "beam_width",
+        "fork_beams",   "fork_angle_deg", "fork_gap_mm"},
        RunSimDriver,
-       {{"tool", "Tool that --tool-shift moves (default: the one mounted at the start)."}}},
+       {{"tool", "Tool that --tool-shift moves (default: the one mounted at the start)."},
+        {"device", "actuated (the paper's sensor) or fixed-beam (a fork unit, `pass` only)."}}},
   };
   return commands;
 }

@@ -7,11 +7,14 @@
 // a cell"). LOG.json is the run log: its header describes the cell, and
 // every completed locate is added to it atomically before the next move. The
 // same command resumes a stopped run. At the end the log is estimated, or
-// checked as `beamcal check` checks it.
+// checked as `beamcal check` checks it. A fixed-beam session (a sensor
+// without travel, with beams) runs the passes of the search pattern through
+// the driver's `pass` request instead, each saved as it is done.
 #include <signal.h>
 
 #include <csignal>
 #include <iostream>
+#include <set>
 
 #include "cli/check_flags.h"
 #include "cli/commands.h"
@@ -28,6 +31,7 @@
 #include "locate/locate.h"
 #include "motions/check_plan.h"
 #include "motions/procedure.h"
+#include "sim/fixed_beam_cell.h"
 
 DEFINE_string(driver, "",
               "The robot-and-sensor driver: exec:COMMAND (a child process through /bin/sh -c, "
@@ -128,6 +132,8 @@ struct RunSetup {
   Session session;
 
   std::string PlanName() const { return check ? "check" : PlanKindName(options.plan); }
+  // A sensor without travel, with beams: a fixed-beam unit, run with passes.
+  bool FixedBeam() const { return !session.sensor.has_travel && session.sensor.NumBeams() > 0; }
   std::string Tool() const { return check ? plan.tool : session.tools.front().name; }
 };
 
@@ -193,6 +199,16 @@ Status Prepare(RunSetup* setup) {
   StatusOr<Session> read = ReadSessionFile(FLAGS_session);
   if (!read.ok()) return read.status();
   setup->session = std::move(read).value();
+  if (setup->FixedBeam()) {
+    if (setup->check)
+      return Status::InvalidInput(FLAGS_session +
+                                  ": a fixed-beam unit (a sensor without travel) has no check plan "
+                                  "yet: --plan=paper or minimal");
+    if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
+      return Status::InvalidInput("--speed-mm-s: " + std::to_string(FLAGS_speed_mm_s) +
+                                  " is not in (0, 2000] mm/s");
+    return Status::Ok();  // Its noise is sigma_edge, as the session gives it.
+  }
   SensorSpec& sensor = setup->session.sensor;
   if (!sensor.sigma_tcp && !sensor.sigma_tcp_xyz) {
     if (sensor.sigma_edge) {
@@ -221,6 +237,14 @@ StatusOr<std::unique_ptr<DriverCell>> ConnectCell(const RunSetup& setup) {
   StatusOr<std::unique_ptr<DriverCell>> cell =
       DriverCell::Connect(std::move(channel).value(), setup.session, cell_options);
   if (!cell.ok()) return Status::Failed(cell.status().message());
+  const protocol::Hello& hello = (*cell)->hello();
+  if (setup.FixedBeam() && !hello.pass)
+    return Status::Failed(
+        "request 1 (hello): the driver does not offer \"pass\": " + FLAGS_session +
+        " is a fixed-beam unit (a sensor without travel), run with passes");
+  if (!setup.FixedBeam() && !hello.locate && !hello.scan)
+    return Status::Failed("request 1 (hello): the driver offers neither \"locate\" nor \"scan\": " +
+                          FLAGS_session + " is an actuated sensor, located by either");
   if ((*cell)->hello().tool != setup.Tool()) {
     const Status mounted = (*cell)->MountTool(setup.Tool());
     if (!mounted.ok()) return mounted;
@@ -250,6 +274,154 @@ int EstimateAndWrite(const RunSetup& setup, const Session& session) {
   return 0;
 }
 
+// --- Fixed-beam units -------------------------------------------------------
+
+// The passes of `plan` for a fixed-beam unit, laid out at the nominal cell.
+StatusOr<std::vector<PlannedPass>> FixedBeamPasses(PlanKind plan, const SensorSpec& sensor,
+                                                   const Pose& base_from_sensor,
+                                                   const Eigen::Vector3d& tcp_in_flange) {
+  if (plan == PlanKind::kMinimal)
+    return Status::InvalidInput(
+        "--plan=minimal: not yet for a fixed-beam unit; --plan=paper runs the standard search "
+        "pattern");
+  SearchPattern pattern;
+  pattern.speeds_mm_s = {FLAGS_speed_mm_s};
+  return SearchPatternPasses(pattern, sensor, base_from_sensor, tcp_in_flange);
+}
+
+// The tool offset the passes are aimed with: nominal.tools.NAME, else the
+// offset of a reference tool.
+StatusOr<Eigen::Vector3d> NominalTool(const Session& session, const Tool& tool) {
+  if (session.nominal && session.nominal->Tool(tool.name)) return *session.nominal->Tool(tool.name);
+  if (tool.offset) return *tool.offset;
+  return Status::InvalidInput(
+      FLAGS_session + ": nominal.tools." + tool.name +
+      ": missing; a fixed-beam run aims its passes with the tool's nominal offset (mm in {F}, "
+      "from its drawing; it is estimated all the same), or tools." +
+      tool.name + ".offset for a reference tool of known offset");
+}
+
+// The sensor's nominal pose: the log's (laid out at the first start), else
+// {S} axes along {B}'s with the fork's centre where the driver's flange puts
+// the tool's nominal TCP (the user jogged it there).
+StatusOr<Pose> NominalSensor(const Session& session, const Pose& hello_flange,
+                             const Eigen::Vector3d& tcp_in_flange) {
+  if (session.nominal && session.nominal->base_from_sensor)
+    return *session.nominal->base_from_sensor;
+  if (!session.observations.empty())
+    return Status::InvalidInput(FLAGS_session + ": nominal.sensor: missing, with " +
+                                std::to_string(session.observations.size()) +
+                                " observations logged: the passes they came from cannot be laid "
+                                "out again (a log of another run?)");
+  Pose pose;
+  pose.translation = hello_flange * tcp_in_flange - ForkCentre(session.sensor);
+  return pose;
+}
+
+// The logged observations are passes of this plan: "p<k>", k in range, of
+// the run's tool. The ids logged.
+StatusOr<std::set<std::string>> LoggedPasses(const Session& session, const std::string& tool,
+                                             size_t passes) {
+  std::set<std::string> ids;
+  for (size_t i = 0; i < session.observations.size(); ++i) {
+    const Observation& o = session.observations[i];
+    const std::string where =
+        FLAGS_session + ": observations[" + std::to_string(i) + "] (id \"" + o.id + "\"): ";
+    size_t k = passes;
+    if (o.id.size() > 1 && o.id[0] == 'p' &&
+        o.id.find_first_not_of("0123456789", 1) == std::string::npos && o.id.size() < 8)
+      k = std::stoul(o.id.substr(1));
+    if (k >= passes)
+      return Status::InvalidInput(where + "not one of the plan's " + std::to_string(passes) +
+                                  " passes p0 to p" + std::to_string(passes - 1) +
+                                  " (a log of another plan?)");
+    if (o.tool != tool)
+      return Status::InvalidInput(where + "tool: \"" + o.tool + "\", not the run's \"" + tool +
+                                  "\"");
+    ids.insert(o.id);
+  }
+  return ids;
+}
+
+// Prints a pass and saves the log when it grew, before the next request.
+Status AfterPass(const std::string& id, size_t logged_before, const Session& so_far) {
+  const bool met = so_far.observations.size() > logged_before;
+  Progress() << "  pass " << id << ": "
+             << (met ? std::to_string(so_far.observations.back().edges.size()) + " edges"
+                     : std::string("no beam met"))
+             << std::endl;
+  if (met) {
+    const Status saved = WriteSessionFile(so_far, FLAGS_session);
+    if (!saved.ok())
+      return Status::Failed("cannot save the run log: " + saved.message() +
+                            " (stopping before the next pass)");
+  }
+  if (g_stop_signal != 0)
+    return Status::Failed(std::string("stopped by ") + ::strsignal(g_stop_signal) + " after " +
+                          std::to_string(so_far.observations.size()) +
+                          " observations, all saved in " + FLAGS_session);
+  return Status::Ok();
+}
+
+// Runs the plan's passes not yet in the log, each saved as it is done.
+Status RunFixedBeamPasses(const std::vector<PlannedPass>& passes, const std::string& tool,
+                          const std::set<std::string>& logged, DriverCell* cell, Session* session) {
+  for (size_t k = 0; k < passes.size(); ++k) {
+    const std::string id = "p" + std::to_string(k);
+    if (logged.count(id)) continue;
+    const size_t before = session->observations.size();
+    BEAMCAL_RETURN_IF_ERROR(
+        RunPasses({passes[k]}, tool, cell, session, static_cast<int>(k),
+                  [&](const Session& so_far) { return AfterPass(id, before, so_far); }));
+  }
+  return Status::Ok();
+}
+
+// A fixed-beam run: the nominal cell (saved at the first start), the plan's
+// passes, those not logged run and saved, then the estimate.
+int RunFixedBeam(RunSetup* setup) {
+  Session& session = setup->session;
+  const Tool& tool = session.tools.front();
+  StatusOr<Eigen::Vector3d> tcp = NominalTool(session, tool);
+  if (!tcp.ok()) return Fail(tcp.status());
+  const bool first_start = !(session.nominal && session.nominal->base_from_sensor);
+  if (first_start && !session.observations.empty())
+    return Fail(NominalSensor(session, Pose(), *tcp).status());
+  InstallStopHandlers();
+  StatusOr<std::unique_ptr<DriverCell>> cell = ConnectCell(*setup);
+  if (!cell.ok()) return Fail(cell.status());
+  StatusOr<Pose> sensor = NominalSensor(session, (*cell)->hello().flange, *tcp);
+  if (!sensor.ok()) return Fail(sensor.status());
+  StatusOr<std::vector<PlannedPass>> passes =
+      FixedBeamPasses(setup->options.plan, session.sensor, *sensor, *tcp);
+  if (!passes.ok()) return Fail(passes.status());
+  StatusOr<std::set<std::string>> logged = LoggedPasses(session, tool.name, passes->size());
+  if (!logged.ok()) return Fail(logged.status());
+  if (first_start) {
+    // Before the first pass, so that a resumed run lays out the same passes.
+    if (!session.nominal) session.nominal = Nominal();
+    session.nominal->base_from_sensor = *sensor;
+    const Status saved = WriteSessionFile(session, FLAGS_session);
+    if (!saved.ok()) return Fail(Status::Failed("cannot save the run log: " + saved.message()));
+  }
+  Progress() << passes->size() << " passes, " << logged->size() << " in " << FLAGS_session
+             << std::endl;
+  const Status run = RunFixedBeamPasses(*passes, tool.name, *logged, cell->get(), &session);
+  const std::string last = (*cell)->last_request();
+  cell->reset();  // Bye, and the driver process reaped.
+  if (!run.ok()) {
+    std::cerr << "beamcal: the " << setup->PlanName() << " plan stopped after "
+              << session.observations.size() << " observations (" << FLAGS_session
+              << " holds every completed pass; the same command resumes)"
+              << (run.message().find(last) == std::string::npos ? " at " + last : "") << ": "
+              << run.message() << "\n";
+    return run.exit_code();
+  }
+  Progress() << "done: " << passes->size() << " passes, " << session.observations.size()
+             << " observations in " << FLAGS_session << std::endl;
+  return EstimateAndWrite(*setup, session);
+}
+
 }  // namespace
 
 int RunRun() {
@@ -262,6 +434,7 @@ int RunRun() {
   Progress() << (logged == 0 ? "starting" : "resuming") << " the " << setup.PlanName()
              << " plan on " << FLAGS_driver << " (" << FLAGS_session << ": " << logged
              << " observations)" << std::endl;
+  if (setup.FixedBeam()) return RunFixedBeam(&setup);
 
   InstallStopHandlers();
   StatusOr<std::unique_ptr<DriverCell>> cell = ConnectCell(setup);

@@ -1,13 +1,17 @@
 // beamcal sim-driver --scenario=paper|random --seed=N [--sigma-edge=MM] [--listen=127.0.0.1:PORT]
 //     [--fail-after=K] [--fault=KIND --fault-at=K] [--capabilities=locate,scan] [--header=FILE]
 //     [--tool-shift=DX,DY,DZ [--tool=NAME]] [--sensor-shift=DX,DY,DZ]
+// beamcal sim-driver --device=fixed-beam [--fork-beams=2 --fork-angle-deg=90 --fork-gap-mm=0
+//     --latency-ms --jitter-ms --path-mm --beam-width] ... (the same --listen, faults, --header)
 //
 // The simulated cell behind the driver protocol, so that `beamcal run` can be
 // tried and tested without a robot: the cell of `simulate` for the same
 // scenario, seed and noise, served on stdin/stdout or on one TCP connection
 // on loopback, with the crash of --tool-shift / --sensor-shift applied (the
 // cell a check finds changed). --header writes the cell's session header (what LOG.json
-// starts as) and exits.
+// starts as) and exits. --device=fixed-beam serves the fork unit of
+// `simulate --device=fixed-beam` (capability pass), its robot at the start
+// with the TCP at the fork's centre, where a user jogs it before a run.
 #include <signal.h>
 #include <unistd.h>
 
@@ -18,12 +22,15 @@
 
 #include "cli/check_flags.h"
 #include "cli/commands.h"
+#include "cli/fixed_beam_flags.h"
 #include "cli/flags.h"
 #include "cli/output.h"
 #include "core/file_util.h"
 #include "core/session_io.h"
 #include "driver/cell_server.h"
+#include "gflags/gflags.h"
 #include "locate/locate.h"
+#include "sim/fixed_beam_cell.h"
 #include "sim/scenario.h"
 #include "sim/simulated_cell.h"
 
@@ -80,9 +87,86 @@ void WaitForInputToEnd() {
   }
 }
 
+// stdin/stdout, or one connection on 127.0.0.1:port (port >= 0).
+StatusOr<std::unique_ptr<LineChannel>> OpenChannel(int port) {
+  // A client that is gone is an error to report, not a signal.
+  ::signal(SIGPIPE, SIG_IGN);
+  if (port >= 0) return AcceptOneOnLoopback(port, PrintPort);
+  return std::unique_ptr<LineChannel>(std::make_unique<FdChannel>(
+      STDIN_FILENO, STDOUT_FILENO, /*owned=*/false, "beamcal on stdin/stdout"));
+}
+
+// The program's end for the server's.
+int Finish(StatusOr<ServeEnd> end, std::unique_ptr<LineChannel> channel) {
+  if (!end.ok()) return Fail(end.status());
+  switch (*end) {
+    case ServeEnd::kBye:
+      return 0;
+    case ServeEnd::kExit:
+      return 3;
+    case ServeEnd::kClose:
+      channel.reset();
+      ::close(STDOUT_FILENO);
+      WaitForInputToEnd();
+      return 0;
+    case ServeEnd::kHang:
+      for (;;) std::this_thread::sleep_for(std::chrono::hours(1));
+  }
+  return 0;
+}
+
+// '-' is stdout, as every --out (WriteOut writes a file atomically too).
+int WriteHeader(const Session& header) {
+  const StatusOr<std::string> text = SessionToJson(header);
+  const Status written = text.ok() ? WriteOut(FLAGS_header, *text) : text.status();
+  return written.ok() ? 0 : Fail(written);
+}
+
+// The nominal tool offset a user would take from a drawing: the true one
+// rounded to whole millimetres (off by up to 0.87 mm), so that a run is
+// aimed as on a real cell, not with the answer.
+Nominal DrawingNominal(const Scenario& scenario) {
+  Nominal nominal;
+  for (const ToolTruth& t : scenario.tools)
+    nominal.tcp_in_flange.emplace_back(t.name, t.tcp_in_flange.array().round().matrix());
+  return nominal;
+}
+
+// --device=fixed-beam: the fork unit behind `pass`.
+int RunFixedBeamDriver(CellServerOptions server, int port) {
+  gflags::CommandLineFlagInfo info;
+  if (gflags::GetCommandLineFlagInfo("capabilities", &info) && !info.is_default)
+    return Fail(Status::InvalidInput("--capabilities: a fixed-beam unit offers pass only"));
+  StatusOr<FixedBeamRun> run = FixedBeamRunFromFlags();
+  if (!run.ok()) return Fail(run.status());
+  // The cell of `simulate --device=fixed-beam` for the same flags.
+  std::mt19937_64 rng(FLAGS_seed);
+  const Scenario scenario = FixedBeamScenario(*run, &rng);
+  if (!FLAGS_header.empty()) {
+    Session header = scenario.SessionSkeleton();
+    header.nominal = DrawingNominal(scenario);
+    return WriteHeader(header);
+  }
+  StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);
+  if (!cell.ok()) return Fail(cell.status());
+  const ToolTruth& tool = scenario.tools.front();
+  server.mounted_tool = tool.name;
+  // The user has jogged the TCP to the fork's centre, the tool hanging down.
+  const Pose start = FlangePoseForTcp(scenario.base_from_sensor, tool.tcp_in_flange,
+                                      ForkCentre(scenario.sensor), Eigen::Vector3d::UnitZ());
+  StatusOr<std::unique_ptr<LineChannel>> channel = OpenChannel(port);
+  if (!channel.ok()) return Fail(channel.status());
+  StatusOr<ServeEnd> end =
+      ServePassCell(cell->get(), scenario.sensor, start, channel->get(), server);
+  return Finish(std::move(end), std::move(channel).value());
+}
+
 }  // namespace
 
 int RunSimDriver() {
+  if (FLAGS_device != "actuated" && FLAGS_device != "fixed-beam")
+    return Fail(Status::InvalidInput("--device: \"" + FLAGS_device +
+                                     "\" is not one of actuated, fixed-beam"));
   if (FLAGS_scenario != "paper" && FLAGS_scenario != "random")
     return Fail(
         Status::InvalidInput("--scenario: \"" + FLAGS_scenario + "\" is not one of paper, random"));
@@ -90,8 +174,6 @@ int RunSimDriver() {
     return Fail(Status::InvalidInput("--sigma-edge: " + std::to_string(FLAGS_sigma_edge) +
                                      " is not in [0, 1] mm"));
   CellServerOptions server;
-  Status parsed = ParseCapabilities(FLAGS_capabilities, &server);
-  if (!parsed.ok()) return Fail(parsed);
   StatusOr<FaultKind> fault = ParseFaultKind(FLAGS_fault);
   if (!fault.ok()) return Fail(fault.status().WithPrefix("--fault"));
   server.fault = *fault;
@@ -109,6 +191,9 @@ int RunSimDriver() {
                                        "\" is not 127.0.0.1:PORT (loopback only)"));
     port = static_cast<int>(p);
   }
+  if (FLAGS_device == "fixed-beam") return RunFixedBeamDriver(server, port);
+  Status parsed = ParseCapabilities(FLAGS_capabilities, &server);
+  if (!parsed.ok()) return Fail(parsed);
 
   // The cell of `simulate` for the same flags: the same generator draws the
   // random scenario, then all noise.
@@ -123,43 +208,16 @@ int RunSimDriver() {
   if (!FLAGS_header.empty()) {
     Session header = scenario.SessionSkeleton();
     SetLocateNoise(FLAGS_two_way, server.locate, &header);
-    // '-' is stdout, as every --out (WriteOut writes a file atomically too).
-    const StatusOr<std::string> text = SessionToJson(header);
-    const Status written = text.ok() ? WriteOut(FLAGS_header, *text) : text.status();
-    return written.ok() ? 0 : Fail(written);
+    return WriteHeader(header);
   }
   StatusOr<std::unique_ptr<SimulatedCell>> cell =
       SimulatedCell::Create(scenario, SimulatedCellOptions(), &rng);
   if (!cell.ok()) return Fail(cell.status());
   server.mounted_tool = (*cell)->mounted_tool().name;
-
-  // A client that is gone is an error to report, not a signal.
-  ::signal(SIGPIPE, SIG_IGN);
-  std::unique_ptr<LineChannel> channel;
-  if (port >= 0) {
-    StatusOr<std::unique_ptr<LineChannel>> accepted = AcceptOneOnLoopback(port, PrintPort);
-    if (!accepted.ok()) return Fail(accepted.status());
-    channel = std::move(accepted).value();
-  } else {
-    channel = std::make_unique<FdChannel>(STDIN_FILENO, STDOUT_FILENO, /*owned=*/false,
-                                          "beamcal on stdin/stdout");
-  }
-  StatusOr<ServeEnd> end = ServeCell(cell->get(), channel.get(), server);
-  if (!end.ok()) return Fail(end.status());
-  switch (*end) {
-    case ServeEnd::kBye:
-      return 0;
-    case ServeEnd::kExit:
-      return 3;
-    case ServeEnd::kClose:
-      channel.reset();
-      ::close(STDOUT_FILENO);
-      WaitForInputToEnd();
-      return 0;
-    case ServeEnd::kHang:
-      for (;;) std::this_thread::sleep_for(std::chrono::hours(1));
-  }
-  return 0;
+  StatusOr<std::unique_ptr<LineChannel>> channel = OpenChannel(port);
+  if (!channel.ok()) return Fail(channel.status());
+  StatusOr<ServeEnd> end = ServeCell(cell->get(), channel->get(), server);
+  return Finish(std::move(end), std::move(channel).value());
 }
 
 }  // namespace beamcal::cli

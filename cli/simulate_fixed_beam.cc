@@ -6,6 +6,7 @@
 #include <string>
 
 #include "cli/commands.h"
+#include "cli/fixed_beam_flags.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
 #include "cli/output.h"
@@ -41,11 +42,7 @@ Status RefuseActuatedFlags() {
   return Status::Ok();
 }
 
-struct FixedBeamRun {
-  ForkGeometry fork;
-  FixedBeamCellOptions cell;
-  SearchPattern pattern;
-};
+}  // namespace
 
 StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   BEAMCAL_RETURN_IF_ERROR(RefuseActuatedFlags());
@@ -78,7 +75,9 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   return run;
 }
 
-}  // namespace
+Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng) {
+  return FLAGS_scenario == "random" ? RandomForkScenario(run.fork, rng) : ForkScenario(run.fork);
+}
 
 int RunSimulateFixedBeam() {
   if (FLAGS_out.empty())
@@ -88,8 +87,7 @@ int RunSimulateFixedBeam() {
   const Status out = CheckOut(FLAGS_out);
   if (!out.ok()) return Fail(out);
   std::mt19937_64 rng(FLAGS_seed);
-  const Scenario scenario =
-      FLAGS_scenario == "random" ? RandomForkScenario(run->fork, &rng) : ForkScenario(run->fork);
+  const Scenario scenario = FixedBeamScenario(*run, &rng);
   StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);
   if (!cell.ok()) return Fail(cell.status());
   const StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());

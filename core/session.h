@@ -161,6 +161,23 @@ struct Truth {
   }
 };
 
+// What a fixed-beam run aims its passes with (optional `nominal` field, an
+// extension of FORMAT.md; docs/FORMAT_NOTES.md): tool offsets as the user
+// knows them (a drawing; estimated all the same, unlike a tool's `offset`),
+// and the sensor's pose in {B} the passes were laid out for (`run` writes it
+// at the first start, so that a resumed run lays out the same passes).
+// Estimators ignore it.
+struct Nominal {
+  std::optional<Pose> base_from_sensor;
+  std::vector<std::pair<std::string, Eigen::Vector3d>> tcp_in_flange;  // By tool.
+
+  const Eigen::Vector3d* Tool(const std::string& name) const {
+    for (const auto& [n, t] : tcp_in_flange)
+      if (n == name) return &t;
+    return nullptr;
+  }
+};
+
 struct Session {
   SensorSpec sensor;
   std::vector<Tool> tools;  // In file order.
@@ -168,6 +185,7 @@ struct Session {
   std::optional<RobotNoise> robot;
   std::vector<Observation> observations;
   std::optional<Truth> truth;
+  std::optional<Nominal> nominal;
   // What the reader noticed without refusing the file (an unknown key and the
   // nearest known one, ...); carried into the result's warnings.
   std::vector<std::string> warnings;

@@ -397,6 +397,35 @@ Status ReadTruth(const Json& v, const ToolNames& tools, const Context& ctx, Sess
   return Status::Ok();
 }
 
+// nominal: {"sensor": POSE, "tools": {NAME: [x, y, z]}}, both optional.
+Status ReadNominal(const Json& v, const ToolNames& tools, const Context& ctx, Session* session) {
+  const std::string path = "nominal";
+  BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
+  ctx.CheckKeys(v, path, {"sensor", "tools"});
+  Nominal nominal;
+  const Json* m;
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "sensor", false, path, ctx, &m));
+  if (m) {
+    Pose pose;
+    BEAMCAL_RETURN_IF_ERROR(ReadPose(*m, Join(path, "sensor"), ctx, &pose));
+    nominal.base_from_sensor = pose;
+  }
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "tools", false, path, ctx, &m));
+  if (m) {
+    const std::string tools_path = Join(path, "tools");
+    BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, tools_path, ctx));
+    for (const auto& [name, value] : m->items()) {
+      if (!tools.count(name))
+        return ctx.Error(Join(tools_path, name), "unknown tool (not under \"tools\")");
+      Eigen::Vector3d t;
+      BEAMCAL_RETURN_IF_ERROR(Vector3(value, Join(tools_path, name), ctx, &t));
+      nominal.tcp_in_flange.emplace_back(name, t);
+    }
+  }
+  session->nominal = nominal;
+  return Status::Ok();
+}
+
 StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& name,
                                    const ReadOptions& options) {
   UnknownKeys unknown;
@@ -453,9 +482,9 @@ StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& 
   if (!first.root_is_object()) return ExpectObject(first.root(), "", ctx);
   const Json& doc = first.header();
   // All of the top level, also what follows the observations.
-  ctx.CheckKeys(
-      doc, "",
-      {"format", "version", "sensor", "tools", "priors", "robot", "observations", "truth"});
+  ctx.CheckKeys(doc, "",
+                {"format", "version", "sensor", "tools", "priors", "robot", "observations", "truth",
+                 "nominal"});
   BEAMCAL_RETURN_IF_ERROR(read_head(doc));
   const Json* m;
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "priors", false, "", ctx, &m));
@@ -480,6 +509,8 @@ StatusOr<Session> ParseSessionFrom(const JsonSource& source, const std::string& 
 
   BEAMCAL_RETURN_IF_ERROR(Member(doc, "truth", false, "", ctx, &m));
   if (m) BEAMCAL_RETURN_IF_ERROR(ReadTruth(*m, tool_names, ctx, &session));
+  BEAMCAL_RETURN_IF_ERROR(Member(doc, "nominal", false, "", ctx, &m));
+  if (m) BEAMCAL_RETURN_IF_ERROR(ReadNominal(*m, tool_names, ctx, &session));
   session.warnings = unknown.Warnings();
   return session;
 }
@@ -539,6 +570,17 @@ StatusOr<std::string> SessionToJson(const Session& session) {
     return Json{{"sigma_p", r.sigma_p}, {"sigma_rot_deg", r.sigma_rot_deg}};
   };
   if (session.robot) doc["robot"] = robot_json(*session.robot);
+  if (session.nominal) {
+    Json nominal = Json::object();
+    if (session.nominal->base_from_sensor)
+      nominal["sensor"] = PoseJson(*session.nominal->base_from_sensor);
+    if (!session.nominal->tcp_in_flange.empty()) {
+      Json tools = Json::object();
+      for (const auto& [name, t] : session.nominal->tcp_in_flange) tools[name] = Vec(t);
+      nominal["tools"] = tools;
+    }
+    doc["nominal"] = nominal;
+  }
   Json observations = Json::array();
   for (const Observation& o : session.observations) {
     Json obs{{"id", o.id}, {"tool", o.tool}};

@@ -1,5 +1,6 @@
 #include "driver/cell_server.h"
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <utility>
 
@@ -15,7 +16,7 @@ const char* MainField(const std::string& op) {
   if (op == "hello" || op == "move") return "flange";
   if (op == "axes") return "axes";
   if (op == "locate") return "tcp_S";
-  if (op == "scan") return "edges";
+  if (op == "scan" || op == "pass") return "edges";
   if (op == "beams") return "blocked";
   return nullptr;
 }
@@ -24,7 +25,8 @@ constexpr const char* kNumberMark = "\"__number__\"";
 
 // Spoils `answer` (to request `op`) as `kind` says; false when the kind does
 // not apply to this answer (it waits for the next request).
-bool Spoil(FaultKind kind, const std::string& op, Json* answer, std::string* line) {
+bool Spoil(FaultKind kind, const protocol::Request& request, Json* answer, std::string* line) {
+  const std::string& op = request.op;
   const char* number = kind == FaultKind::kOverflow ? "1e999" : "1e300";
   const char* main = MainField(op);
   const bool has_edges = answer->contains("edges") && !(*answer)["edges"].empty();
@@ -51,9 +53,12 @@ bool Spoil(FaultKind kind, const std::string& op, Json* answer, std::string* lin
       break;
     case FaultKind::kOverflow:
     case FaultKind::kHugeNumber: {
-      if (main == nullptr || op == "beams" || (op == "scan" && !has_edges)) return false;
+      if (main == nullptr || op == "beams" || ((op == "scan" || op == "pass") && !has_edges))
+        return false;
       Json& field = (*answer)[main];
-      if (op == "scan") {
+      if (op == "pass") {
+        field[0]["flange"]["p"][0] = "__number__";
+      } else if (op == "scan") {
         field[0]["axes"]["x"] = "__number__";
       } else if (field.is_array()) {
         field[0] = "__number__";
@@ -64,11 +69,12 @@ bool Spoil(FaultKind kind, const std::string& op, Json* answer, std::string* lin
       }
       break;
     }
-    case FaultKind::kQuaternion:
-      if (op != "hello" && op != "move") return false;
-      for (int i = 0; i < 4; ++i)
-        (*answer)["flange"]["q_wxyz"][i] = 1.1 * (*answer)["flange"]["q_wxyz"][i].get<double>();
+    case FaultKind::kQuaternion: {
+      if (op != "hello" && op != "move" && !(op == "pass" && has_edges)) return false;
+      Json& flange = op == "pass" ? (*answer)["edges"][0]["flange"] : (*answer)["flange"];
+      for (int i = 0; i < 4; ++i) flange["q_wxyz"][i] = 1.1 * flange["q_wxyz"][i].get<double>();
       break;
+    }
     case FaultKind::kTcpOutside:
       if (op != "locate") return false;
       (*answer)["tcp_S"][0] = (*answer)["axes"]["x"].get<double>() + 500.0;
@@ -94,6 +100,10 @@ bool Spoil(FaultKind kind, const std::string& op, Json* answer, std::string* lin
         (*answer)["blocked"].erase((*answer)["blocked"].size() - 1);
       } else if (op == "locate") {
         (*answer)["tcp_S"].erase(2);
+      } else if (op == "pass" && has_edges) {
+        // More transitions than 8 beams can make on one pass.
+        const Json first = (*answer)["edges"][0];
+        for (int i = 0; i < 17; ++i) (*answer)["edges"].push_back(first);
       } else {
         return false;
       }
@@ -103,6 +113,14 @@ bool Spoil(FaultKind kind, const std::string& op, Json* answer, std::string* lin
       (*answer)["flange"]["p"][0] = (*answer)["flange"]["p"][0].get<double>() + 2.0;
       break;
     case FaultKind::kOffPath:
+      if (op == "pass" && has_edges) {
+        // 10 mm across the commanded path.
+        const Eigen::Vector3d along = request.pass_to.translation - request.pass_from.translation;
+        Eigen::Vector3d across = along.unitOrthogonal();
+        Json& p = (*answer)["edges"][0]["flange"]["p"];
+        for (int i = 0; i < 3; ++i) p[i] = p[i].get<double>() + 10.0 * across[i];
+        break;
+      }
       if (op != "scan" || !has_edges) return false;
       (*answer)["edges"][0]["axes"]["theta_deg"] =
           (*answer)["edges"][0]["axes"]["theta_deg"].get<double>() + 1.0;
@@ -227,7 +245,12 @@ StatusOr<FaultKind> ParseFaultKind(const std::string& name) {
   return Status::InvalidInput("unknown fault \"" + name + "\" (" + known + ")");
 }
 
-StatusOr<ServeEnd> ServeCell(Cell* cell, LineChannel* channel, const CellServerOptions& options) {
+namespace {
+
+// The loop of both servers: `answer` answers a request read for `sensor`.
+StatusOr<ServeEnd> Serve(const SensorSpec& sensor,
+                         const std::function<Json(const protocol::Request&, std::string*)>& answer,
+                         LineChannel* channel, const CellServerOptions& options) {
   std::string mounted = options.mounted_tool;
   bool fault_done = options.fault == FaultKind::kNone;
   constexpr double kForever = 1e9;  // s: the client decides how long a session lasts.
@@ -238,25 +261,71 @@ StatusOr<ServeEnd> ServeCell(Cell* cell, LineChannel* channel, const CellServerO
     json::Context ctx;
     ctx.file = "request " + std::to_string(n);
     protocol::Request request;
-    Json answer;
+    Json reply;
     Status read;
     try {
-      read = protocol::ReadRequest(Json::parse(*line), cell->sensor(), ctx, &request);
+      read = protocol::ReadRequest(Json::parse(*line), sensor, ctx, &request);
     } catch (const nlohmann::json::exception& e) {
       read = ctx.Error("", std::string("not valid JSON (") + e.what() + ")");
     }
-    answer = read.ok() ? Answer(cell, request, options, &mounted)
-                       : protocol::RefusalAnswer("fault", read.message());
-    std::string text = answer.dump();
+    reply =
+        read.ok() ? answer(request, &mounted) : protocol::RefusalAnswer("fault", read.message());
+    std::string text = reply.dump();
     if (!fault_done && n >= options.fault_at) {
       if (options.fault == FaultKind::kExit) return ServeEnd::kExit;
       if (options.fault == FaultKind::kClose) return ServeEnd::kClose;
       if (options.fault == FaultKind::kHang) return ServeEnd::kHang;
-      fault_done = Spoil(options.fault, request.op, &answer, &text);
+      fault_done = Spoil(options.fault, request, &reply, &text);
     }
     BEAMCAL_RETURN_IF_ERROR(channel->WriteLine(text, kForever));
     if (request.op == "bye") return ServeEnd::kBye;
   }
+}
+
+// A fixed-beam unit's answers: hello (capability pass), mount of its one
+// tool, pass, bye; the actuated sensor's requests are refused.
+Json FixedBeamAnswer(PassCell* cell, const Pose& start, const protocol::Request& r,
+                     const std::string& mounted) {
+  if (r.op == "hello") {
+    protocol::Hello hello;
+    hello.flange = start;
+    hello.tool = mounted;
+    hello.pass = true;
+    return protocol::HelloAnswer(hello);
+  }
+  if (r.op == "mount") {
+    if (r.tool == mounted) return protocol::OkAnswer();
+    return protocol::RefusalAnswer("unreachable",
+                                   "this unit has only the tool \"" + mounted + "\"");
+  }
+  if (r.op == "pass") {
+    StatusOr<std::vector<Edge>> edges = cell->Pass(r.pass_from, r.pass_to, r.speed_mm_s);
+    if (!edges.ok()) return protocol::RefusalAnswer("unreachable", edges.status().message());
+    return protocol::PassAnswer(*edges);
+  }
+  if (r.op == "bye") return protocol::OkAnswer();
+  return protocol::RefusalAnswer("fault", "a fixed-beam unit offers only pass, not " + r.op);
+}
+
+}  // namespace
+
+StatusOr<ServeEnd> ServeCell(Cell* cell, LineChannel* channel, const CellServerOptions& options) {
+  return Serve(
+      cell->sensor(),
+      [&](const protocol::Request& r, std::string* mounted) {
+        return Answer(cell, r, options, mounted);
+      },
+      channel, options);
+}
+
+StatusOr<ServeEnd> ServePassCell(PassCell* cell, const SensorSpec& sensor, const Pose& start,
+                                 LineChannel* channel, const CellServerOptions& options) {
+  return Serve(
+      sensor,
+      [&](const protocol::Request& r, std::string* mounted) {
+        return FixedBeamAnswer(cell, start, r, *mounted);
+      },
+      channel, options);
 }
 
 }  // namespace beamcal

@@ -1,7 +1,8 @@
 // The driver side of the protocol: serves any Cell over a LineChannel, one
 // answer per request (`beamcal sim-driver` serves the simulated cell with
 // it). With capability `locate` it runs locate/'s routine on its side; with
-// only `scan` beamcal runs it over axes/scan/beams requests.
+// only `scan` beamcal runs it over axes/scan/beams requests. ServePassCell
+// serves a fixed-beam unit (capability `pass`).
 //
 // Fault injection, for tests of beamcal against a driver that misbehaves:
 // after `fail_after` answers the server ends (the program exits), and a
@@ -35,6 +36,9 @@ enum class FaultKind {
   kQuaternion,    // A flange quaternion of norm 1.1 (hello, move).
   kTcpOutside,    // tcp_S 500 mm beside the crossing (locate).
   kMissingField,  // The main field left out (flange, axes, tcp_S, edges, blocked).
+  // For pass answers (with edges): overflow, huge-number and quaternion spoil
+  // the first edge's flange; bad-beam its beam; off-path moves it 10 mm across
+  // the path; wrong-count adds 17 copies of it.
   kWrongType,     // The main field a string.
   kBadBeam,       // An edge of beam 7 (locate, scan with edges).
   kAxesOutside,   // Axes x = 1000 mm, outside the travel (axes, locate).
@@ -75,6 +79,10 @@ enum class ServeEnd {
 // Serves requests until one of the ends above; fails only when the channel
 // does (a write to a closed client).
 StatusOr<ServeEnd> ServeCell(Cell* cell, LineChannel* channel, const CellServerOptions& options);
+// The same for a fixed-beam unit of `sensor`: hello says flange `start`,
+// options.mounted_tool and capability `pass` only (offer_* are ignored).
+StatusOr<ServeEnd> ServePassCell(PassCell* cell, const SensorSpec& sensor, const Pose& start,
+                                 LineChannel* channel, const CellServerOptions& options);
 
 }  // namespace beamcal
 

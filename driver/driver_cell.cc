@@ -163,6 +163,16 @@ LocateResult DriverCell::Locate(const LocateRequest& request) {
   return located;
 }
 
+StatusOr<std::vector<Edge>> DriverCell::Pass(const Pose& from, const Pose& to, double speed_mm_s) {
+  std::vector<Edge> edges;
+  BEAMCAL_RETURN_IF_ERROR(Exchange(
+      protocol::PassRequest(from, to, speed_mm_s), [&](const Json& v, const json::Context& ctx) {
+        return protocol::ReadPassed(v, sensor_, from, to, speed_mm_s, ctx, &edges);
+      }));
+  flange_ = to;
+  return edges;
+}
+
 double DriverCell::ElapsedSeconds() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
 }

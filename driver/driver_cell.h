@@ -2,7 +2,8 @@
 // operation is one request and its one answer on a LineChannel, each answer
 // validated like a session file before anything is used (protocol.h). A
 // driver with capability `locate` runs its own locate routine; one with only
-// `scan` is located by beamcal's (locate/) over axes, scan and beams.
+// `scan` is located by beamcal's (locate/) over axes, scan and beams; one
+// with `pass` is a fixed-beam unit (PassCell).
 //
 // Requests are numbered from 1 in the order sent; every error names its
 // request: "request 17 (locate): driver \"...\" exited with status 3". Any
@@ -36,7 +37,7 @@ struct DriverCellOptions {
   std::function<bool()> stop_requested;
 };
 
-class DriverCell : public Cell {
+class DriverCell : public Cell, public PassCell {
  public:
   // Says hello over `channel`. `session` (sensor and tools) is the cell the
   // driver must match. Fails (kFailed) on any fault of the driver or its
@@ -62,6 +63,9 @@ class DriverCell : public Cell {
   StatusOr<std::vector<Edge>> Scan(ScanAxis axis, double to) override;
   bool HasOwnLocate() const override { return hello_.locate; }
   LocateResult Locate(const LocateRequest& request) override;
+  // A `pass` request; its answer validated by protocol::ReadPassed. The
+  // flange is then at `to`.
+  StatusOr<std::vector<Edge>> Pass(const Pose& from, const Pose& to, double speed_mm_s) override;
   // Wall-clock time since the connection, s.
   double ElapsedSeconds() const override;
 

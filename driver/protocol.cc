@@ -1,5 +1,6 @@
 #include "driver/protocol.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/json_writer.h"
@@ -62,6 +63,12 @@ Json ScanRequest(ScanAxis axis, double to) {
   return Json{{"op", "scan"}, {"axis", ScanAxisName(axis)}, {"to", to}};
 }
 Json BeamsRequest() { return Json{{"op", "beams"}}; }
+Json PassRequest(const Pose& from, const Pose& to, double speed_mm_s) {
+  return Json{{"op", "pass"},
+              {"from", json::PoseJson(from)},
+              {"to", json::PoseJson(to)},
+              {"speed", speed_mm_s}};
+}
 Json ByeRequest() { return Json{{"op", "bye"}}; }
 
 Status ReadRequest(const Json& v, const SensorSpec& sensor, const Context& ctx, Request* r) {
@@ -107,6 +114,13 @@ Status ReadRequest(const Json& v, const SensorSpec& sensor, const Context& ctx, 
     BEAMCAL_RETURN_IF_ERROR(ReadScanAxis(*m, "axis", ctx, &r->axis));
     BEAMCAL_RETURN_IF_ERROR(Member(v, "to", true, "", ctx, &m));
     BEAMCAL_RETURN_IF_ERROR(json::Number(*m, "to", ctx, &r->to));
+  } else if (r->op == "pass") {
+    BEAMCAL_RETURN_IF_ERROR(Member(v, "from", true, "", ctx, &m));
+    BEAMCAL_RETURN_IF_ERROR(json::ReadPose(*m, "from", ctx, &r->pass_from));
+    BEAMCAL_RETURN_IF_ERROR(Member(v, "to", true, "", ctx, &m));
+    BEAMCAL_RETURN_IF_ERROR(json::ReadPose(*m, "to", ctx, &r->pass_to));
+    BEAMCAL_RETURN_IF_ERROR(Member(v, "speed", true, "", ctx, &m));
+    BEAMCAL_RETURN_IF_ERROR(json::PositiveNumber(*m, "speed", ctx, &r->speed_mm_s));
   } else if (r->op != "beams" && r->op != "bye") {
     return ctx.Error("op", "unknown operation \"" + r->op + "\"");
   }
@@ -121,6 +135,7 @@ Json HelloAnswer(const Hello& hello) {
   Json capabilities = Json::array();
   if (hello.locate) capabilities.push_back("locate");
   if (hello.scan) capabilities.push_back("scan");
+  if (hello.pass) capabilities.push_back("pass");
   return Json{{"ok", true},
               {"flange", json::PoseJson(hello.flange)},
               {"tool", hello.tool ? Json(*hello.tool) : Json(nullptr)},
@@ -141,6 +156,16 @@ Json ScanAnswer(const std::vector<Edge>& edges) {
 }
 Json BeamsAnswer(const std::vector<bool>& blocked) {
   return Json{{"ok", true}, {"blocked", blocked}};
+}
+Json PassAnswer(const std::vector<Edge>& edges) {
+  Json out = Json::array();
+  for (const Edge& e : edges) {
+    Json edge{{"beam", e.beam}, {"blocked", e.blocked}};
+    if (e.base_from_flange) edge["flange"] = json::PoseJson(*e.base_from_flange);
+    if (e.flange_velocity) edge["flange_velocity"] = json::Vec(*e.flange_velocity);
+    out.push_back(edge);
+  }
+  return Json{{"ok", true}, {"edges", out}};
 }
 
 Status CheckOk(const Json& v, const Context& ctx) {
@@ -178,13 +203,15 @@ Status ReadHello(const Json& v, const std::vector<Tool>& tools, const Context& c
   for (size_t i = 0; i < m->size(); ++i) {
     std::string c;
     BEAMCAL_RETURN_IF_ERROR(json::String((*m)[i], json::Index("capabilities", i), ctx, &c));
-    // Capabilities beamcal does not use (pass, ...) are allowed.
+    // Capabilities beamcal does not know are allowed.
     hello->locate = hello->locate || c == "locate";
     hello->scan = hello->scan || c == "scan";
+    hello->pass = hello->pass || c == "pass";
   }
-  if (!hello->locate && !hello->scan)
+  if (!hello->locate && !hello->scan && !hello->pass)
     return ctx.Error("capabilities",
-                     "offers neither \"locate\" nor \"scan\": beamcal cannot locate the TCP");
+                     "offers neither \"locate\" nor \"scan\" nor \"pass\": beamcal cannot "
+                     "measure the TCP");
   return Status::Ok();
 }
 
@@ -243,6 +270,56 @@ Status ReadBeams(const Json& v, const SensorSpec& sensor, const Context& ctx,
     bool b = false;
     BEAMCAL_RETURN_IF_ERROR(Boolean((*m)[i], json::Index("blocked", i), ctx, &b));
     (*blocked)[i] = b;
+  }
+  return Status::Ok();
+}
+
+Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, const Pose& to,
+                  double speed_mm_s, const Context& ctx, std::vector<Edge>* edges) {
+  const Json* m;
+  BEAMCAL_RETURN_IF_ERROR(Member(v, "edges", true, "", ctx, &m));
+  BEAMCAL_RETURN_IF_ERROR(json::ExpectType(*m, Json::value_t::array, "an array", "edges", ctx));
+  const size_t most = 2 * static_cast<size_t>(sensor.NumBeams());
+  if (m->size() > most)
+    return ctx.Error("edges", std::to_string(m->size()) + " transitions on one straight pass: at " +
+                                  "most " + std::to_string(most) +
+                                  " (each beam blocked and cleared once)");
+  const Eigen::Vector3d start = from.translation;
+  const Eigen::Vector3d along = to.translation - from.translation;
+  const double tolerance = kPassSlackMm + kPassLateS * speed_mm_s;
+  std::vector<int> last_state(sensor.NumBeams(), -1);  // -1: none yet.
+  edges->resize(m->size());
+  for (size_t i = 0; i < m->size(); ++i) {
+    const std::string path = json::Index("edges", i);
+    Edge& e = (*edges)[i];
+    BEAMCAL_RETURN_IF_ERROR(json::ReadEdge((*m)[i], path, sensor, ctx, &e));
+    if (!e.base_from_flange)
+      return ctx.Error(json::Join(path, "flange"),
+                       "missing: a pass latches the flange pose at every transition");
+    if (last_state[e.beam] == static_cast<int>(e.blocked))
+      return ctx.Error(json::Join(path, "blocked"),
+                       std::string("beam ") + std::to_string(e.beam) + " became " +
+                           (e.blocked ? "blocked" : "clear") + " twice in a row");
+    last_state[e.beam] = static_cast<int>(e.blocked);
+    const Pose& latched = *e.base_from_flange;
+    const double turn = RotationErrorDeg(latched.rotation, from.rotation);
+    if (turn > kPassTurnToleranceDeg)
+      return ctx.Error(json::Join(path, "flange"),
+                       "turned " + json::FormatNumber(turn) +
+                           " deg from the commanded orientation (a pass keeps it; at most " +
+                           json::FormatNumber(kPassTurnToleranceDeg) + " deg)");
+    // The distance from the commanded segment.
+    const double length2 = along.squaredNorm();
+    const double s = length2 > 0.0
+                         ? std::clamp((latched.translation - start).dot(along) / length2, 0.0, 1.0)
+                         : 0.0;
+    const double off = (latched.translation - (start + s * along)).norm();
+    if (off > tolerance)
+      return ctx.Error(json::Join(path, "flange"),
+                       "is " + json::FormatNumber(off) +
+                           " mm off the commanded straight path (at most " +
+                           json::FormatNumber(tolerance) + " mm at " +
+                           json::FormatNumber(speed_mm_s) + " mm/s)");
   }
   return Status::Ok();
 }

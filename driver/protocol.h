@@ -28,13 +28,15 @@ constexpr int kVersion = 1;
 
 // One request, as the driver reads it.
 struct Request {
-  std::string op;                      // hello, mount, move, axes, locate, scan, beams, bye.
+  std::string op;                      // hello, mount, move, axes, locate, scan, beams, pass, bye.
   std::string tool;                    // mount.
   Pose flange;                         // move.
   SensorAxes axes;                     // axes.
   LocateRequest locate;                // locate.
   ScanAxis axis = ScanAxis::kUnknown;  // scan.
   double to = 0.0;                     // scan.
+  Pose pass_from, pass_to;             // pass.
+  double speed_mm_s = 0.0;             // pass.
 };
 
 Json HelloRequest();
@@ -44,6 +46,7 @@ Json AxesRequest(const SensorAxes& q);
 Json LocateRequestJson(const LocateRequest& request);
 Json ScanRequest(ScanAxis axis, double to);
 Json BeamsRequest();
+Json PassRequest(const Pose& from, const Pose& to, double speed_mm_s);
 Json ByeRequest();
 
 // Reads a request for a cell with `sensor` (axes checked against its travel).
@@ -56,6 +59,7 @@ struct Hello {
   std::optional<std::string> tool;  // The mounted tool, if the driver knows.
   bool locate = false;              // Capabilities.
   bool scan = false;
+  bool pass = false;  // A fixed-beam unit.
 };
 
 // Answers. `Ok()` is {"ok": true}; a refusal {"ok": false, "error": ...,
@@ -68,6 +72,8 @@ Json AxesAnswer(const SensorAxes& q);
 Json LocateAnswer(const LocateResult& located);
 Json ScanAnswer(const std::vector<Edge>& edges);
 Json BeamsAnswer(const std::vector<bool>& blocked);
+// Each edge with beam, blocked, flange and (if known) flange_velocity.
+Json PassAnswer(const std::vector<Edge>& edges);
 
 // The envelope of every answer: an object with "ok": true. A refusal is
 // kFailed with its error and message (a driver fault, not bad input).
@@ -87,6 +93,30 @@ Status ReadScanned(const Json& v, const SensorSpec& sensor, const json::Context&
                    std::vector<Edge>* edges);
 Status ReadBeams(const Json& v, const SensorSpec& sensor, const json::Context& ctx,
                  std::vector<bool>* blocked);
+
+// How far a latched flange may lie off the commanded straight segment, mm:
+// kPassSlackMm plus the distance covered in kPassLateS at the commanded
+// speed. A latch comes late by the signal latency (1-5 ms on these units,
+// issue 15) plus jitter, and the robot's path is off by its repeatability
+// (0.02-0.1 mm): 10 ms, twice the worst latency, and 0.5 mm hold both with
+// room; 1.5 mm at 100 mm/s. A pose further off is not on this pass.
+constexpr double kPassSlackMm = 0.5;
+constexpr double kPassLateS = 0.010;
+// How far a latched flange's rotation may differ from the commanded one,
+// deg: a straight pass keeps the orientation, and a robot holds it to its
+// repeatability (~0.01 deg); 0.05 deg is five times that.
+constexpr double kPassTurnToleranceDeg = 0.05;
+
+// The answer to pass(from, to, speed_mm_s) of a sensor without travel:
+// `edges` an array of at most two transitions per beam (a convex tool
+// crosses a beam line at most once on a straight pass), each beam's states
+// alternating; each edge's beam exists, `blocked` is a boolean, `flange` a
+// POSE (unit quaternion) required, with the commanded rotation
+// (kPassTurnToleranceDeg) and its position on the commanded segment (see
+// kPassSlackMm); `flange_velocity` optional, finite and below any robot's
+// speed.
+Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, const Pose& to,
+                  double speed_mm_s, const json::Context& ctx, std::vector<Edge>* edges);
 
 }  // namespace protocol
 }  // namespace beamcal

@@ -1,0 +1,30 @@
+// The simulated fixed-beam unit from the flags (simulate and sim-driver
+// --device=fixed-beam).
+#ifndef BEAMCAL_CLI_FIXED_BEAM_FLAGS_H_
+#define BEAMCAL_CLI_FIXED_BEAM_FLAGS_H_
+
+#include <random>
+
+#include "core/status.h"
+#include "sim/fixed_beam_cell.h"
+#include "sim/scenario.h"
+
+namespace beamcal::cli {
+
+struct FixedBeamRun {
+  ForkGeometry fork;
+  FixedBeamCellOptions cell;
+  SearchPattern pattern;
+};
+
+// --scenario, --sigma-edge, --beam-width, --latency-ms, --jitter-ms,
+// --path-mm, --fork-beams, --fork-angle-deg, --fork-gap-mm, --speed-mm-s;
+// the actuated sensor's flags are refused.
+StatusOr<FixedBeamRun> FixedBeamRunFromFlags();
+
+// The fork cell of --scenario: paper the set fork, random one drawn from `rng`.
+Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng);
+
+}  // namespace beamcal::cli
+
+#endif  // BEAMCAL_CLI_FIXED_BEAM_FLAGS_H_
