@@ -288,7 +288,7 @@ Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, con
   const Eigen::Vector3d along = to.translation - from.translation;
   const double tolerance = kPassSlackMm + kPassLateS * speed_mm_s;
   std::vector<int> last_state(sensor.NumBeams(), -1);  // -1: none yet.
-  edges->resize(m->size());
+  edges->assign(m->size(), Edge());
   for (size_t i = 0; i < m->size(); ++i) {
     const std::string path = json::Index("edges", i);
     Edge& e = (*edges)[i];
