@@ -377,6 +377,22 @@ Status RunFixedBeamPasses(const std::vector<PlannedPass>& passes, const std::str
   return Status::Ok();
 }
 
+// The beams no pass went through (blocked and cleared on one pass): the
+// passes are aimed across the nominal fork, and a fork turned about z from
+// it by more than about 30 deg (90 deg fork, simulated) meets some pass
+// directions too obliquely for the pass's span.
+std::string UncrossedBeams(const Session& session) {
+  std::vector<bool> crossed(session.sensor.NumBeams(), false);
+  for (const Observation& o : session.observations)
+    for (const Edge& a : o.edges)
+      for (const Edge& b : o.edges)
+        if (a.beam == b.beam && a.blocked && !b.blocked) crossed[a.beam] = true;
+  std::string missing;
+  for (size_t k = 0; k < crossed.size(); ++k)
+    if (!crossed[k]) missing += (missing.empty() ? "" : ", ") + std::to_string(k);
+  return missing;
+}
+
 // A fixed-beam run: the nominal cell (saved at the first start), the plan's
 // passes, those not logged run and saved, then the estimate.
 int RunFixedBeam(RunSetup* setup) {
@@ -419,6 +435,13 @@ int RunFixedBeam(RunSetup* setup) {
   }
   Progress() << "done: " << passes->size() << " passes, " << session.observations.size()
              << " observations in " << FLAGS_session << std::endl;
+  const std::string uncrossed = UncrossedBeams(session);
+  if (!uncrossed.empty())
+    std::cerr << "beamcal: warning: no pass went through beam(s) " << uncrossed
+              << " (blocked and cleared on one pass): the passes are aimed across the fork of "
+              << FLAGS_session
+              << "'s nominal.sensor; a fork turned about z by more than about 30 deg from it is "
+                 "met too obliquely: give its orientation in nominal.sensor of a fresh log\n";
   return EstimateAndWrite(*setup, session);
 }
 

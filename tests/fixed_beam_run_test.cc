@@ -241,6 +241,58 @@ TEST_F(FixedBeamRunTest, BadLogsAndPlansAreRefusedWithExit2) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
 }
 
+// A reference tool (tools.pin.offset, no nominal): the passes are aimed with
+// its offset and the estimate holds it fixed.
+TEST_F(FixedBeamRunTest, AReferenceToolAimsThePassesAndIsHeldFixed) {
+  const std::string log = Header("log.json");
+  StatusOr<Session> s = ReadSessionFile(log);
+  ASSERT_TRUE(s.ok());
+  s->nominal.reset();
+  s->tools.front().offset = Eigen::Vector3d(2.5, -1.5, 160.0);
+  ASSERT_TRUE(WriteSessionFile(*s, log).ok());
+  const CommandOutput r = Run(log, Driver());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  StatusOr<CalibrationResult> result = ReadResultFile(Path("result.json"));
+  ASSERT_TRUE(result.ok());
+  EXPECT_TRUE(result->tools.front().reference);
+}
+
+// A random fork turned 44.8 deg about z from {B} (seed 9; the 90 deg fork
+// repeats every 90 deg): the passes laid out along {B}'s axes meet one beam
+// almost along it, never through it; the run says so (and the estimate
+// cannot determine the frame, exit 3). With the fork's orientation in
+// nominal.sensor the same cell runs.
+TEST_F(FixedBeamRunTest, AForkTurnedFarFromTheNominalIsNamedAndANominalPoseFixesIt) {
+  const std::string driver =
+      "exec:" + kBin + " sim-driver --device=fixed-beam --scenario=random --seed=9";
+  const std::string log = Path("turned.json");
+  ASSERT_EQ(RunBeamcal("sim-driver --device=fixed-beam --scenario=random --seed=9 --header=" + log)
+                .exit_code,
+            0);
+  const CommandOutput turned = Run(log, driver);
+  EXPECT_EQ(turned.exit_code, 3) << turned.err;
+  EXPECT_NE(turned.err.find("warning: no pass went through beam(s)"), std::string::npos)
+      << turned.err;
+  // A fresh log with the orientation known (here the truth's rotation; the
+  // position from the jog, as the first start took it: the fork's centre is
+  // the origin of its {S}, so the position does not depend on the rotation).
+  const std::string known = Path("known.json");
+  ASSERT_EQ(
+      RunBeamcal("sim-driver --device=fixed-beam --scenario=random --seed=9 --header=" + known)
+          .exit_code,
+      0);
+  StatusOr<Session> s = ReadSessionFile(known);
+  StatusOr<Session> first = ReadSessionFile(log);
+  ASSERT_TRUE(s.ok() && first.ok());
+  Pose nominal = *first->nominal->base_from_sensor;
+  nominal.rotation = s->truth->base_from_sensor.rotation;
+  s->nominal->base_from_sensor = nominal;
+  ASSERT_TRUE(WriteSessionFile(*s, known).ok());
+  const CommandOutput r = Run(known, driver);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+}
+
 // --- The pass answer's reader, on hand-made lines --------------------------
 
 // Two beams along x and y of {S} = {B}; the pass along x of {B} from
