@@ -3,8 +3,8 @@
 // hello of DriverCell::Connect and the conversation of driver_conversation.h
 // (the cell stops at its first fault, as it does on a real cell); and each
 // line alone to the envelope and every answer reader, and to the driver's
-// request reader. Each answer is taken (with finite numbers only) or refused
-// with a status, never a crash.
+// request reader, and as a fixed-beam unit's pass answer. Each answer is taken (with finite numbers
+// only) or refused with a status, never a crash.
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -16,6 +16,7 @@
 #include "driver/driver_cell.h"
 #include "driver/protocol.h"
 #include "fuzz/driver_conversation.h"
+#include "sim/fixed_beam_cell.h"
 #include "sim/scenario.h"
 
 namespace beamcal {
@@ -85,6 +86,24 @@ void ReadAlone(const std::string& line, const Session& cell) {
   protocol::ReadBeams(v, cell.sensor, ctx, &blocked);
 }
 
+// The same line as a fixed-beam unit's answer to one pass across its fork:
+// what the reader takes has a finite latched flange per edge.
+void ReadPassAlone(const std::string& line) {
+  static const Session fork = ForkScenario(ForkGeometry()).SessionSkeleton();
+  static const Pose from(Eigen::Quaterniond(0.0, 1.0, 0.0, 0.0),
+                         Eigen::Vector3d(-25.0, 0.0, 200.0));
+  static const Pose to(from.rotation, Eigen::Vector3d(25.0, 0.0, 200.0));
+  const protocol::Json v = protocol::Json::parse(line, nullptr, /*allow_exceptions=*/false);
+  if (v.is_discarded() || !protocol::CheckOk(v, json::Context("answer")).ok()) return;
+  std::vector<Edge> edges;
+  if (!protocol::ReadPassed(v, fork.sensor, from, to, 100.0, json::Context("answer"), &edges).ok())
+    return;
+  for (const Edge& e : edges)
+    if (!e.base_from_flange || !e.base_from_flange->translation.allFinite() ||
+        !e.base_from_flange->rotation.coeffs().allFinite())
+      std::abort();
+}
+
 }  // namespace
 }  // namespace beamcal
 
@@ -93,7 +112,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const Scenario scenario = PaperScenario();
   static const Session cell = scenario.SessionSkeleton();
   std::deque<std::string> lines = Lines(std::string(reinterpret_cast<const char*>(data), size));
-  for (const std::string& line : lines) ReadAlone(line, cell);
+  for (const std::string& line : lines) {
+    ReadAlone(line, cell);
+    ReadPassAlone(line);
+  }
 
   StatusOr<std::unique_ptr<DriverCell>> driver = DriverCell::Connect(
       std::make_unique<ScriptedChannel>(std::move(lines)), cell, DriverCellOptions());
