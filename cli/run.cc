@@ -159,6 +159,12 @@ Status OptionsFromFlags(RunSetup* setup) {
     StatusOr<Method> method = ParseMethod(FLAGS_method);
     if (!method.ok()) return Status::InvalidInput("--method: " + method.status().message());
     setup->estimate.method = *method;
+    // A fixed-beam unit's signal latency, from the edges' velocities.
+    setup->estimate.joint.estimate_latency = FLAGS_estimate_latency;
+    if (FLAGS_estimate_latency && *method != Method::kJoint && *method != Method::kJointEdges)
+      return Status::InvalidInput(
+          "--estimate-latency needs --method=joint or joint-edges (the latency comes from the "
+          "edges)");
   }
   return options.Check();
 }

@@ -90,6 +90,24 @@ TEST_F(FixedBeamRunTest, RunsTheSearchPatternAndEstimatesTheToolAtTheTruth) {
   }
 }
 
+// A unit whose latch comes 3 ms late (0.3 mm at 100 mm/s, 30 sigma_edge):
+// without the latency the edges do not fit (exit 4, not a result); with
+// --estimate-latency the latency and the tool within 4 of their sigmas.
+TEST_F(FixedBeamRunTest, EstimatesTheUnitsLatency) {
+  const std::string late = Driver("--latency-ms=3 --jitter-ms=0.1");
+  EXPECT_EQ(Run(Header("plain.json"), late).exit_code, 4);
+  const CommandOutput r = Run(Header("log.json"), late, "--estimate-latency");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  StatusOr<CalibrationResult> result = ReadResultFile(Path("result.json"));
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  ASSERT_TRUE(result->sensor_latency_ms && result->sensor_latency_sigma_ms);
+  EXPECT_LT(std::abs(*result->sensor_latency_ms - 3.0), 4.0 * *result->sensor_latency_sigma_ms);
+  const ToolResult& tool = result->tools.front();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_LT(std::abs(tool.offset[i] - Eigen::Vector3d(2.5, -1.5, 160.0)[i]),
+              4.0 * *tool.sigma[i]);
+}
+
 // Noise-free, the estimate is the truth (to the solver's tolerance).
 TEST_F(FixedBeamRunTest, NoiseFreeRunRecoversTheTruthExactly) {
   const std::string log = Header("log.json");
