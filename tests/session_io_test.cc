@@ -341,6 +341,37 @@ TEST(SessionIoTest, BeamsAreNeededOnlyByEdges) {
                         "sensor.beams_deg is missing"));
 }
 
+// nominal (a fixed-beam run's aim): read, written back the same, validated
+// like truth (known tools, unit quaternions); no warning.
+TEST(SessionIoTest, ReadsAndWritesTheNominalCell) {
+  const std::string head =
+      R"({"format": "beamcal-session", "version": 1, "sensor": {"sigma_tcp": 0.01},
+          "tools": {"pin": {"radius": 1}}, "observations": [], "nominal": )";
+  const StatusOr<Session> s =
+      ParseSession(head + R"({"sensor": {"p": [850, -120, 310], "q_wxyz": [0, 1, 0, 0]},
+                 "tools": {"pin": [3, -2, 160]}}})",
+                   "n.json");
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_TRUE(s->warnings.empty());
+  ASSERT_TRUE(s->nominal && s->nominal->base_from_sensor);
+  EXPECT_EQ(s->nominal->base_from_sensor->translation, Eigen::Vector3d(850, -120, 310));
+  ASSERT_TRUE(s->nominal->Tool("pin"));
+  EXPECT_EQ(*s->nominal->Tool("pin"), Eigen::Vector3d(3, -2, 160));
+  // The tool stays one to estimate.
+  EXPECT_FALSE(s->tools.front().offset);
+  const StatusOr<std::string> text = SessionToJson(*s);
+  ASSERT_TRUE(text.ok());
+  const StatusOr<Session> back = ParseSession(*text, "back.json");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(*back->nominal->Tool("pin"), Eigen::Vector3d(3, -2, 160));
+  EXPECT_EQ(back->nominal->base_from_sensor->rotation.coeffs(),
+            s->nominal->base_from_sensor->rotation.coeffs());
+  EXPECT_THAT(ReadError(head + R"({"tools": {"torch": [0, 0, 1]}}})"),
+              HasSubstr("nominal.tools.torch: unknown tool"));
+  EXPECT_THAT(ReadError(head + R"({"sensor": {"p": [0, 0, 0], "q_wxyz": [0, 1.1, 0, 0]}}})"),
+              HasSubstr("nominal.sensor.q_wxyz: norm 1.1 is not 1"));
+}
+
 // Unknown keys are read past (a newer version's file), each a warning with
 // the nearest known key; one warning for the same key in every observation.
 TEST(SessionIoTest, UnknownKeysAreWarningsNamingTheNearestKnownOne) {
