@@ -23,7 +23,7 @@ const char* MainField(const std::string& op) {
 
 constexpr const char* kNumberMark = "\"__number__\"";
 
-// Spoils `answer` (to request `op`) as `kind` says; false when the kind does
+// Spoils `answer` (to `request`) as `kind` says; false when the kind does
 // not apply to this answer (it waits for the next request).
 bool Spoil(FaultKind kind, const protocol::Request& request, Json* answer, std::string* line) {
   const std::string& op = request.op;
