@@ -5,6 +5,7 @@
 
 #include <random>
 
+#include "core/session.h"
 #include "core/status.h"
 #include "sim/fixed_beam_cell.h"
 #include "sim/scenario.h"
@@ -24,6 +25,11 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags();
 
 // The fork cell of --scenario: paper the set fork, random one drawn from `rng`.
 Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng);
+
+// The path noise is the robot's repeatability at each latch, a shift of the
+// latched position alone: the session declares it as robot.sigma_p (none
+// for 0).
+void DeclarePathNoise(const FixedBeamRun& run, Session* session);
 
 }  // namespace beamcal::cli
 

@@ -79,6 +79,10 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   return run;
 }
 
+void DeclarePathNoise(const FixedBeamRun& run, Session* session) {
+  if (run.cell.path_mm > 0.0) session->robot = RobotNoise{run.cell.path_mm, 0.0};
+}
+
 Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng) {
   return FLAGS_scenario == "random" ? RandomForkScenario(run.fork, rng) : ForkScenario(run.fork);
 }
@@ -96,9 +100,7 @@ int RunSimulateFixedBeam() {
   if (!cell.ok()) return Fail(cell.status());
   StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());
   if (!session.ok()) return Fail(session.status());
-  // The path noise is the robot's repeatability at each latch, a shift of
-  // the latched position alone: the session's robot noise says so.
-  if (FLAGS_path_mm > 0.0) session->robot = RobotNoise{FLAGS_path_mm, 0.0};
+  DeclarePathNoise(*run, &*session);
   const StatusOr<std::string> text = SessionToJson(*session);
   if (!text.ok()) return Fail(text.status());
   const Status written = WriteOut(FLAGS_out, *text);
