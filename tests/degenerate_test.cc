@@ -11,6 +11,7 @@
 #include <regex>
 #include <string>
 
+#include "bench/monte_carlo.h"
 #include "bench/simulation.h"
 #include "core/session_io.h"
 #include "estimator/covariance.h"
@@ -306,15 +307,21 @@ TEST(DegenerateTest, PoorlyConditionedInitializersStillGiveTheRightAnswerOrNone)
 // The edge residual (a distance to a line) folds: from the linear start of
 // these minimal plans (up to 14 deg off) the edge fit alone settled in a
 // wrong minimum and refused ("8 of 8 observations do not fit the model").
-// These are the bench's random-minimal trials 136, 184 and 340 (seed 1);
-// a fit on the located points first must bring them to the truth (the gate
-// as above, with the bound of the edges).
+// They were the bench's random-minimal trials 136, 184 and 340 (seed 1):
+// about 3 in 1000 start more than 5 deg off. Which trials those are depends
+// on the compiler's arithmetic (clang's start 3.0 and 4.7 deg off on two of
+// them), so the test takes the first three trials that start that far off,
+// whichever they are; a fit on the located points first must bring them to
+// the truth (the gate as above, with the bound of the edges).
 TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
-  for (const uint64_t seed :
-       {5451655056986302334ull, 7629063343618862882ull, 11397949576297532884ull}) {
+  constexpr int kFarStarts = 3;
+  constexpr int kMostTrials = 2000;
+  int far = 0, trial = 0;
+  for (; trial < kMostTrials && far < kFarStarts; ++trial) {
+    const uint64_t seed = TrialSeed(1, "random-minimal", trial);
     const StatusOr<SimulationRun> run = MinimalPlanRun(seed);
     ASSERT_TRUE(run.ok()) << run.status().message();
-    ASSERT_TRUE(run->procedure.status.ok()) << run->procedure.status.message();
+    if (!run->procedure.status.ok()) continue;
     const Session& session = run->trial.session;
     // The linear start itself (the linear method refuses it as an answer:
     // its residuals are hundreds of sigmas, issue 12).
@@ -322,21 +329,21 @@ TEST(DegenerateTest, EdgeFitFromAFarLinearStartFindsTheRightMinimum) {
     linear.initialization = Initialization::kLinear;
     std::string how;
     const StatusOr<CalibrationParameters> l = InitialEstimate(session, linear, &how);
-    ASSERT_TRUE(l.ok()) << l.status().message();
-    EXPECT_GT(
-        RotationErrorDeg(l->base_from_sensor.rotation, session.truth->base_from_sensor.rotation),
-        5.0)
-        << "seed " << seed << ": the start is no longer far";
-
+    if (!l.ok() || RotationErrorDeg(l->base_from_sensor.rotation,
+                                    session.truth->base_from_sensor.rotation) <= 5.0)
+      continue;
+    ++far;
     EstimateOptions edges;
     edges.method = Method::kJointEdges;
     const StatusOr<CalibrationResult> r = beamcal::Estimate(session, edges);
-    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.status().message();
+    ASSERT_TRUE(r.ok()) << "trial " << trial << ": " << r.status().message();
     ProblemOptions po;
     po.measurements = MeasurementKind::kEdges;
     po.sigma_edge = *session.sensor.sigma_edge;
-    EXPECT_LE(ToolErrorOverBound(session, *r, po), 26.6) << "seed " << seed;
+    EXPECT_LE(ToolErrorOverBound(session, *r, po), 26.6) << "trial " << trial;
   }
+  std::printf("%d far linear starts in the first %d random-minimal trials\n", far, trial);
+  EXPECT_EQ(far, kFarStarts) << "the linear start is no longer far in " << kMostTrials << " trials";
 }
 
 // Numbers that overflow the arithmetic (the reader refuses them; a session
