@@ -1,3 +1,4 @@
 beamcal_add_library(motions
-  SOURCES check_plan.cc planning_model.cc plan_io.cc procedure.cc
-  DEPS beamcal::core beamcal::estimator beamcal::locate PRIVATE nlohmann_json::nlohmann_json)
+  SOURCES check_plan.cc fixed_beam_plan.cc planning_model.cc plan_io.cc procedure.cc
+  DEPS beamcal::core beamcal::estimator beamcal::locate beamcal::sim
+  PRIVATE nlohmann_json::nlohmann_json)

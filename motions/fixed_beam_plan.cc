@@ -1,0 +1,465 @@
+#include "motions/fixed_beam_plan.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <utility>
+
+#include "core/geometry.h"
+#include "core/option_check.h"
+#include "estimator/joint_estimator.h"
+#include "motions/planning_model.h"
+
+namespace beamcal {
+namespace {
+
+// The tool offset's rows in the problem's tangent coordinates (one unknown
+// tool: rotation 0-2, position 3-5, offset 6-8, then the latency).
+constexpr int kToolRow = ParameterLayout::kPosition + 3;
+
+// Information whose Jacobi-scaled smallest eigenvalue is below this part of
+// its largest leaves a direction undetermined (double arithmetic keeps
+// about 1e-16 of it; the margin is for the sums of many passes).
+constexpr double kMinScaledEigenvalue = 1e-10;
+
+// A shank direction in {S}: tilted by tilt_deg from z towards azimuth_deg.
+Eigen::Vector3d ShankAt(double tilt_deg, double azimuth_deg) {
+  const double tilt = tilt_deg * kDegToRad, azimuth = azimuth_deg * kDegToRad;
+  return Eigen::Vector3d(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth),
+                         std::cos(tilt));
+}
+
+// The azimuth (deg, in the xy-plane of {S}) to tilt the seed's second shank
+// towards: as far from every beam's direction as it gets. A shank tilted in
+// the plane of a beam and z of {S} leaves that beam's plane of crossing
+// centres the same at both orientations, and its line undetermined.
+double SeedTiltAzimuthDeg(const SensorSpec& sensor) {
+  double best = 0.0, best_sine = -1.0;
+  for (int step = 0; step < 180; ++step) {
+    const double azimuth = step * kDegToRad;
+    const Eigen::Vector3d tilt(std::cos(azimuth), std::sin(azimuth), 0.0);
+    double sine = 1.0;
+    for (int k = 0; k < sensor.NumBeams(); ++k) {
+      const Eigen::Vector3d d = sensor.Beam(k).direction;
+      const Eigen::Vector3d horizontal(d.x(), d.y(), 0.0);
+      if (horizontal.norm() < 1e-9) continue;
+      sine = std::min(sine, tilt.cross(horizontal.normalized()).norm());
+    }
+    if (sine > best_sine) {
+      best_sine = sine;
+      best = step;
+    }
+  }
+  return best;
+}
+
+StatusOr<std::vector<PlannedPass>> PassesAt(const SearchPattern& pattern, const Scenario& cell) {
+  if (cell.tools.empty()) return Status::InvalidInput("the planner's cell has no tool");
+  return SearchPatternPasses(pattern, cell.sensor, cell.base_from_sensor,
+                             cell.tools.front().tcp_in_flange);
+}
+
+// The cell `nominal` with the estimate's sensor pose, tool offset and
+// latency: where the next passes are planned.
+Scenario CellAt(const Scenario& nominal, const CalibrationParameters& estimate, int tool) {
+  Scenario at = nominal;
+  at.base_from_sensor = estimate.base_from_sensor;
+  at.tools.front().tcp_in_flange = estimate.tcp_in_flange[tool];
+  at.sensor.latency_ms = estimate.latency_ms;
+  return at;
+}
+
+// The tool block of the inverse of `information` (full rank), by LDLT: the
+// greedy choice evaluates it for every candidate.
+double ToolTrace(const Eigen::MatrixXd& information) {
+  const int n = static_cast<int>(information.rows());
+  Eigen::MatrixXd unit = Eigen::MatrixXd::Zero(n, 3);
+  unit.block<3, 3>(kToolRow, 0).setIdentity();
+  const Eigen::MatrixXd columns = information.ldlt().solve(unit);
+  return columns.block<3, 3>(kToolRow, 0).trace();
+}
+
+// Seconds the cell spends on `pass` after one that ended at `last_end`
+// (nullptr: the first pass, no approach).
+double PassSeconds(const PlannedPass& pass, const Eigen::Vector3d* last_end,
+                   const FixedBeamCellOptions& timing) {
+  double s =
+      timing.settle_s + (pass.to.translation - pass.from.translation).norm() / pass.speed_mm_s;
+  if (last_end) s += (pass.from.translation - *last_end).norm() / timing.approach_speed_mm_s;
+  return s;
+}
+
+// The index of the row of the first tool-offset coordinate of `tool` among
+// a joint estimate's labels, -1 if absent.
+int LabelIndex(const std::vector<std::string>& labels, const std::string& label) {
+  for (size_t i = 0; i < labels.size(); ++i)
+    if (labels[i] == label) return static_cast<int>(i);
+  return -1;
+}
+
+}  // namespace
+
+Status FixedBeamPlanOptions::Check() const {
+  Status s = OptionCheck("FixedBeamPlanOptions")
+                 .Greater("target_mm", target_mm, 0.0)
+                 .Greater("aim_fraction", aim_fraction, 0.0)
+                 .AtMost("aim_fraction", aim_fraction, 1.0)
+                 .Greater("speed_mm_s", speed_mm_s, 0.0)
+                 .Greater("grid.span_mm", grid.span_mm, 0.0)
+                 .AtLeast("grid.tip_travel_mm", grid.tip_travel_mm, 0.0);
+  if (!s.ok()) return s;
+  if (max_passes < 1) return Status::InvalidInput("FixedBeamPlanOptions: max_passes below 1");
+  if (grid.azimuths < 1) return Status::InvalidInput("FixedBeamPlanOptions: grid.azimuths below 1");
+  if (grid.tilts_deg.empty() || grid.spins_deg.empty() || grid.depths_mm.empty() ||
+      grid.offsets_mm.empty())
+    return Status::InvalidInput("FixedBeamPlanOptions: an empty candidate grid");
+  return timing.Check();
+}
+
+CalibrationParameters NominalParameters(const Scenario& cell) {
+  CalibrationParameters p = CalibrationParameters::FromSession(cell.SessionSkeleton());
+  p.base_from_sensor = cell.base_from_sensor;
+  for (size_t i = 0; i < cell.tools.size(); ++i) p.tcp_in_flange[i] = cell.tools[i].tcp_in_flange;
+  p.latency_ms = cell.sensor.latency_ms.value_or(0.0);
+  return p;
+}
+
+StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOptions& options,
+                                                       const Scenario& cell) {
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
+  // Two orientations give the tool axis and the beam lines (the second
+  // tilted away from every beam, SeedTiltAzimuthDeg); the classic
+  // method needs crossings at 3 places not on one line at each (a plane of
+  // crossing centres per beam): two depths on one side, one between them on
+  // the other. The second orientation is turned about the shank too, so
+  // that the offset is seen from two sides.
+  const Eigen::Vector3d shanks[2] = {ShankAt(0.0, 0.0),
+                                     ShankAt(20.0, SeedTiltAzimuthDeg(cell.sensor))};
+  const double spins_deg[2] = {0.0, 90.0};
+  const double depths_mm[3] = {8.0, 20.0, 14.0};
+  const double offsets_mm[3] = {-3.0, -3.0, 4.0};
+  std::vector<PlannedPass> seed;
+  for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      SearchPattern pattern;
+      pattern.shanks_in_sensor = {shanks[i]};
+      pattern.spins_deg = {spins_deg[i]};
+      pattern.depths_mm = {depths_mm[j]};
+      pattern.offsets_mm = {offsets_mm[j]};
+      pattern.span_mm = options.grid.span_mm;
+      pattern.speeds_mm_s = {options.speed_mm_s};
+      // One-way crossings leave the latency along with the sensor's
+      // position along the pass direction.
+      pattern.two_way = options.estimate_latency;
+      // One tip pass, after the first orientation's crossings, gives the
+      // tool's length.
+      pattern.tip_travel_mm =
+          i == 0 && j == 2 ? (options.grid.tip_travel_mm > 0.0 ? options.grid.tip_travel_mm : 15.0)
+                           : 0.0;
+      StatusOr<std::vector<PlannedPass>> passes = PassesAt(pattern, cell);
+      if (!passes.ok()) return passes.status();
+      seed.insert(seed.end(), passes->begin(), passes->end());
+    }
+  }
+  return seed;
+}
+
+StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanOptions& options,
+                                                            const Scenario& cell) {
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
+  const FixedBeamCandidateGrid& grid = options.grid;
+  SearchPattern pattern;
+  pattern.shanks_in_sensor.clear();
+  pattern.spins_deg.clear();
+  for (double tilt : grid.tilts_deg) {
+    const int azimuths = tilt > 0.0 ? grid.azimuths : 1;
+    for (int a = 0; a < azimuths; ++a)
+      for (double spin : grid.spins_deg) {
+        pattern.shanks_in_sensor.push_back(ShankAt(tilt, 360.0 * a / azimuths));
+        pattern.spins_deg.push_back(spin);
+      }
+  }
+  pattern.depths_mm = grid.depths_mm;
+  pattern.offsets_mm = grid.offsets_mm;
+  pattern.span_mm = grid.span_mm;
+  pattern.speeds_mm_s = {options.speed_mm_s};
+  pattern.two_way = true;
+  pattern.tip_travel_mm = grid.tip_travel_mm;
+  return PassesAt(pattern, cell);
+}
+
+StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
+                                             const CalibrationParameters& at,
+                                             bool estimate_latency) {
+  ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
+  problem_options.measurements = MeasurementKind::kEdges;
+  problem_options.estimate_latency = estimate_latency;
+  CalibrationProblem problem(session, at, problem_options);
+  int residuals = 0;
+  return problem.Information(&residuals);
+}
+
+StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<PlannedPass>& passes,
+                                                       const Scenario& cell,
+                                                       bool estimate_latency) {
+  if (cell.tools.empty()) return Status::InvalidInput("the planner's cell has no tool");
+  // The passes noise-free at the cell as known: no jitter, no path noise, its
+  // latency; the generator is never drawn from.
+  FixedBeamCellOptions cell_options;
+  cell_options.latency_ms = cell.sensor.latency_ms.value_or(0.0);
+  std::mt19937_64 unused(0);
+  StatusOr<std::unique_ptr<FixedBeamCell>> simulated =
+      FixedBeamCell::Create(cell, cell_options, &unused);
+  if (!simulated.ok()) return simulated.status();
+  Session session = cell.SessionSkeleton();
+  session.observations.clear();
+  BEAMCAL_RETURN_IF_ERROR(
+      RunPasses(passes, cell.tools.front().name, simulated->get(), &session, 0, {}));
+
+  ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
+  problem_options.measurements = MeasurementKind::kEdges;
+  problem_options.estimate_latency = estimate_latency;
+  CalibrationProblem problem(session, NominalParameters(cell), problem_options);
+  if (problem.has_robot_shifts())
+    return Status::InvalidInput("the fixed-beam planner does not plan for robot pose noise");
+  StatusOr<Eigen::MatrixXd> jacobian = problem.Jacobian();
+  if (!jacobian.ok()) return jacobian.status();
+  const int n = problem.num_tangent();
+  std::vector<Eigen::MatrixXd> information(passes.size(), Eigen::MatrixXd::Zero(n, n));
+  int row = 0;
+  for (const CalibrationProblem::Block& b : problem.blocks()) {
+    if (!b.active) continue;
+    // RunPasses names observation "p<k>" after pass k.
+    const int pass = std::stoi(session.observations[b.observation].id.substr(1));
+    const Eigen::MatrixXd rows = jacobian->block(row, 0, b.size, n);
+    information[pass] += rows.transpose() * rows;
+    row += b.size;
+  }
+  return information;
+}
+
+FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information) {
+  FixedBeamPrecision out;
+  const int n = static_cast<int>(information.rows());
+  if (n < kToolRow + 3) return out;
+  const Eigen::VectorXd diagonal = information.diagonal();
+  if (!(diagonal.minCoeff() > 0.0) || !information.allFinite()) return out;
+  // Jacobi scaling makes the test scale-free (radians, mm and ms alike).
+  const Eigen::VectorXd scale = diagonal.cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd scaled = scale.asDiagonal() * information * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(scaled);
+  const Eigen::VectorXd values = eigen.eigenvalues();
+  if (!(values.minCoeff() > kMinScaledEigenvalue * values.maxCoeff())) return out;
+  const Eigen::MatrixXd covariance = scale.asDiagonal() *
+                                     (eigen.eigenvectors() * values.cwiseInverse().asDiagonal() *
+                                      eigen.eigenvectors().transpose()) *
+                                     scale.asDiagonal();
+  out.determined = true;
+  out.tool_covariance = covariance.block<3, 3>(kToolRow, kToolRow);
+  out.tool_p95_mm = NormQuantile95(out.tool_covariance);
+  for (int i = 0; i < 3; ++i) {
+    // The rotation tangent is half the angle.
+    out.sensor_rotation_sigma(i) = 2.0 * std::sqrt(covariance(i, i));
+    out.sensor_position_sigma(i) = std::sqrt(covariance(3 + i, 3 + i));
+  }
+  if (n > kToolRow + 3) out.latency_sigma_ms = std::sqrt(covariance(n - 1, n - 1));
+  return out;
+}
+
+double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
+                             const FixedBeamCellOptions& timing) {
+  double s = 0.0;
+  for (size_t i = 0; i < passes.size(); ++i)
+    s += PassSeconds(passes[i], i > 0 ? &passes[i - 1].to.translation : nullptr, timing);
+  return s;
+}
+
+std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
+                              const std::vector<PlannedPass>& candidates,
+                              const std::vector<Eigen::MatrixXd>& candidate_information,
+                              Eigen::MatrixXd information, const PlannedPass* last, int max_new) {
+  std::vector<int> chosen;
+  Eigen::Vector3d last_end = last ? last->to.translation : Eigen::Vector3d::Zero();
+  const double aim = options.aim_fraction * options.target_mm;
+  while (static_cast<int>(chosen.size()) < max_new) {
+    const FixedBeamPrecision now = PrecisionOf(information);
+    if (!now.determined || now.tool_p95_mm <= aim) break;
+    const double before = ToolTrace(information);
+    int best = -1;
+    double best_score = 0.0;
+    for (size_t c = 0; c < candidates.size(); ++c) {
+      if (candidate_information[c].isZero(0.0)) continue;  // Meets no beam.
+      const double gain = before - ToolTrace(information + candidate_information[c]);
+      const double cost =
+          options.per_second
+              ? PassSeconds(candidates[c], last || !chosen.empty() ? &last_end : nullptr,
+                            options.timing)
+              : 1.0;
+      if (gain / cost > best_score) {
+        best_score = gain / cost;
+        best = static_cast<int>(c);
+      }
+    }
+    if (best < 0) break;  // No candidate adds anything.
+    information += candidate_information[best];
+    last_end = candidates[best].to.translation;
+    chosen.push_back(best);
+  }
+  return chosen;
+}
+
+StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options,
+                                      const Scenario& nominal) {
+  StatusOr<std::vector<PlannedPass>> seed = FixedBeamSeedPasses(options, nominal);
+  if (!seed.ok()) return seed.status();
+  StatusOr<std::vector<PlannedPass>> candidates = FixedBeamCandidatePasses(options, nominal);
+  if (!candidates.ok()) return candidates.status();
+  StatusOr<std::vector<Eigen::MatrixXd>> seed_information =
+      PassInformation(*seed, nominal, options.estimate_latency);
+  if (!seed_information.ok()) return seed_information.status();
+  StatusOr<std::vector<Eigen::MatrixXd>> candidate_information =
+      PassInformation(*candidates, nominal, options.estimate_latency);
+  if (!candidate_information.ok()) return candidate_information.status();
+
+  FixedBeamPlan plan;
+  plan.passes = *seed;
+  plan.seed_passes = static_cast<int>(seed->size());
+  Eigen::MatrixXd information = seed_information->front();
+  for (size_t i = 1; i < seed_information->size(); ++i) information += (*seed_information)[i];
+  if (!PrecisionOf(information).determined)
+    return Status::Unobservable("the fixed-beam seed passes do not determine every unknown here");
+  const std::vector<int> chosen =
+      GreedyPasses(options, *candidates, *candidate_information, information, &seed->back(),
+                   options.max_passes - plan.seed_passes);
+  for (int c : chosen) {
+    plan.passes.push_back((*candidates)[c]);
+    information += (*candidate_information)[c];
+  }
+  plan.predicted = PrecisionOf(information);
+  plan.predicted_cycle_time_s = PredictedCycleSeconds(plan.passes, options.timing);
+  plan.reaches_target = plan.predicted.determined &&
+                        plan.predicted.tool_p95_mm <= options.aim_fraction * options.target_mm;
+  return plan;
+}
+
+namespace {
+
+// The joint estimate of the session so far and its own prediction.
+struct RoundEstimate {
+  CalibrationParameters parameters;
+  Eigen::MatrixXd covariance;
+  std::vector<std::string> labels;
+  double p95_mm = 0.0;
+};
+
+StatusOr<RoundEstimate> EstimateRound(const FixedBeamPlanOptions& options, const Session& log,
+                                      const std::string& tool, int passes) {
+  JointEstimatorOptions joint;
+  joint.measurements = MeasurementKind::kEdges;
+  joint.estimate_latency = options.estimate_latency;
+  JointEstimate details;
+  const StatusOr<CalibrationResult> result = EstimateJoint(log, joint, &details);
+  if (!result.ok())
+    return Status(result.status().code(), "the joint estimate after " + std::to_string(passes) +
+                                              " passes: " + result.status().message());
+  const int row = LabelIndex(details.labels, tool + ".x");
+  if (row < 0) return Status::Unobservable("the joint estimate has no offset of tool " + tool);
+  RoundEstimate out;
+  out.parameters = details.parameters;
+  out.covariance = details.covariance;
+  out.labels = details.labels;
+  out.p95_mm = NormQuantile95(details.covariance.block<3, 3>(row, row));
+  return out;
+}
+
+// The greedy choice of the next passes at the estimate, after the passes
+// of `log` (the last of them `last`).
+StatusOr<std::vector<PlannedPass>> ReplanAt(const FixedBeamPlanOptions& options,
+                                            const Scenario& nominal, const Session& log,
+                                            const RoundEstimate& estimate, int tool,
+                                            const PlannedPass& last, int max_new,
+                                            double* planned_p95_mm) {
+  const Scenario at = CellAt(nominal, estimate.parameters, tool);
+  StatusOr<std::vector<PlannedPass>> candidates = FixedBeamCandidatePasses(options, at);
+  if (!candidates.ok()) return candidates.status();
+  StatusOr<std::vector<Eigen::MatrixXd>> candidate_information =
+      PassInformation(*candidates, at, options.estimate_latency);
+  if (!candidate_information.ok()) return candidate_information.status();
+  StatusOr<Eigen::MatrixXd> information =
+      SessionInformation(log, estimate.parameters, options.estimate_latency);
+  if (!information.ok()) return information.status();
+  if (information->rows() != (*candidate_information)[0].rows())
+    return Status::Failed("the session's unknowns differ from the planner's");
+  const std::vector<int> chosen =
+      GreedyPasses(options, *candidates, *candidate_information, *information, &last, max_new);
+  std::vector<PlannedPass> next;
+  for (int c : chosen) {
+    next.push_back((*candidates)[c]);
+    *information += (*candidate_information)[c];
+  }
+  const FixedBeamPrecision predicted = PrecisionOf(*information);
+  *planned_p95_mm = predicted.determined ? predicted.tool_p95_mm : 0.0;
+  return next;
+}
+
+}  // namespace
+
+StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
+    const FixedBeamPlanOptions& options, const Scenario& nominal, PassCell* cell, Session* log,
+    const std::function<Status(const Session&)>& after_pass) {
+  BEAMCAL_RETURN_IF_ERROR(options.Check());
+  if (nominal.tools.empty()) return Status::InvalidInput("the planner's cell has no tool");
+  const std::string tool = nominal.tools.front().name;
+  const Tool* logged = log->FindTool(tool);
+  if (!logged) return Status::InvalidInput("the run's session has no tool \"" + tool + "\"");
+  const int tool_index = static_cast<int>(logged - log->tools.data());
+
+  StatusOr<std::vector<PlannedPass>> seed = FixedBeamSeedPasses(options, nominal);
+  if (!seed.ok()) return seed.status();
+  if (static_cast<int>(seed->size()) > options.max_passes)
+    return Status::InvalidInput("FixedBeamPlanOptions: max_passes below the seed's " +
+                                std::to_string(seed->size()));
+  const double start_s = cell->ElapsedSeconds();
+  // Pass indices continue over the rounds, so that observation ids stay
+  // unique and name the pass.
+  int run = 0;
+  BEAMCAL_RETURN_IF_ERROR(RunPasses(*seed, tool, cell, log, run, after_pass));
+  run += static_cast<int>(seed->size());
+  PlannedPass last = seed->back();
+
+  FixedBeamPlanRun out;
+  while (true) {
+    StatusOr<RoundEstimate> estimate = EstimateRound(options, *log, tool, run);
+    if (!estimate.ok()) return estimate.status();
+    FixedBeamRound round;
+    round.passes = run;
+    round.predicted_p95_mm = estimate->p95_mm;
+    out.estimate = estimate->parameters;
+    out.covariance = estimate->covariance;
+    out.labels = estimate->labels;
+    out.predicted_p95_mm = estimate->p95_mm;
+    if (estimate->p95_mm <= options.target_mm || run >= options.max_passes) {
+      out.rounds.push_back(round);
+      break;
+    }
+    StatusOr<std::vector<PlannedPass>> next =
+        ReplanAt(options, nominal, *log, *estimate, tool_index, last, options.max_passes - run,
+                 &round.planned_p95_mm);
+    if (!next.ok()) return next.status();
+    round.planned_passes = static_cast<int>(next->size());
+    out.rounds.push_back(round);
+    if (next->empty()) break;  // Nothing adds information.
+    BEAMCAL_RETURN_IF_ERROR(RunPasses(*next, tool, cell, log, run, after_pass));
+    run += static_cast<int>(next->size());
+    last = next->back();
+  }
+  out.reached = out.predicted_p95_mm <= options.target_mm;
+  out.passes = run;
+  out.cycle_time_s = cell->ElapsedSeconds() - start_s;
+  return out;
+}
+
+}  // namespace beamcal

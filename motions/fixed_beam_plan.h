@@ -1,0 +1,170 @@
+// The fixed-beam planner (issue 15, "Planner"): the shortest sequence of
+// straight passes through a fixed fork (sim/fixed_beam_cell.h, the driver's
+// `pass` request) that determines the sensor frame, the TCP and, if asked,
+// the latency to a target precision, with the precision it predicts.
+//
+// Each candidate pass is simulated noise-free through a FixedBeamCell of the
+// cell as far as it is known (nominal values, later the estimate); its
+// information is J^T J of its latched edges in the CalibrationProblem the
+// joint estimate solves, at the session's sigma_edge. A greedy choice adds
+// the pass with the largest decrease of the tool offset's variance per
+// second of cycle time (or per pass) until the predicted p95 of |dt| is
+// within an aim fraction of the target. docs/PLANNER.md has the rules.
+#ifndef BEAMCAL_MOTIONS_FIXED_BEAM_PLAN_H_
+#define BEAMCAL_MOTIONS_FIXED_BEAM_PLAN_H_
+
+#include <Eigen/Core>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/cell.h"
+#include "core/session.h"
+#include "core/status.h"
+#include "estimator/calibration_problem.h"
+#include "sim/fixed_beam_cell.h"
+#include "sim/scenario.h"
+
+namespace beamcal {
+
+// The candidate passes: per tool orientation (shank tilted by each of
+// tilts_deg from z of {S}, towards `azimuths` directions evenly spread for a
+// tilt above 0; turned by each of spins_deg about the shank) crossings at
+// every depth and offset, both ways, span_mm each way; and one tip pass.
+struct FixedBeamCandidateGrid {
+  std::vector<double> tilts_deg{0.0, 20.0};
+  int azimuths = 6;
+  std::vector<double> spins_deg{0.0, 120.0, 240.0};
+  std::vector<double> depths_mm{6.0, 14.0, 22.0};
+  std::vector<double> offsets_mm{-3.0, 3.0};
+  double span_mm = 25.0;
+  double tip_travel_mm = 15.0;
+};
+
+struct FixedBeamPlanOptions {
+  // The plan ends when the predicted p95 of the tool offset error |dt| is at
+  // most aim_fraction * target_mm (the margin keeps the achieved p95 below
+  // the target over cells: the prediction is at an estimate, not the
+  // truth); the adaptive run stops when its estimate's own covariance
+  // predicts at most target_mm. > 0, (0, 1].
+  double target_mm = 0.05;
+  double aim_fraction = 0.85;
+  // Plan for (and estimate) the latency of the latched edges: the seed
+  // crosses both ways so that it is determined from the start.
+  bool estimate_latency = false;
+  // At most this many passes in all (the standard pattern has 36). >= the
+  // seed's.
+  int max_passes = 36;
+  // Rank candidates by gain per second of predicted cycle time; false: per
+  // pass.
+  bool per_second = true;
+  double speed_mm_s = 100.0;
+  // The cell's time accounting for the prediction (approach speed, settle
+  // time; its noise fields are not used).
+  FixedBeamCellOptions timing;
+  FixedBeamCandidateGrid grid;
+
+  Status Check() const;
+};
+
+// What a set of passes predicts at a cell.
+struct FixedBeamPrecision {
+  bool determined = false;  // Every unknown determined; otherwise nothing below is valid.
+  double tool_p95_mm = 0.0;
+  Eigen::Matrix3d tool_covariance = Eigen::Matrix3d::Zero();
+  // 1-sigma of the sensor frame: full rotation angles in {B} (rad) and
+  // position (mm); of the latency (ms) where it is estimated, else 0.
+  Eigen::Vector3d sensor_rotation_sigma = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sensor_position_sigma = Eigen::Vector3d::Zero();
+  double latency_sigma_ms = 0.0;
+};
+
+struct FixedBeamPlan {
+  std::vector<PlannedPass> passes;  // The seed first.
+  int seed_passes = 0;
+  FixedBeamPrecision predicted;
+  double predicted_cycle_time_s = 0.0;
+  bool reaches_target = false;  // Predicted p95 within aim_fraction * target_mm.
+};
+
+// The unknowns of the planner's cell: the nominal sensor pose and tool
+// offset of `cell` (its base_from_sensor and first tool), and its latency.
+CalibrationParameters NominalParameters(const Scenario& cell);
+
+// The seed: what the classic start (EstimateFixedBeamClassic) needs. Two
+// shank orientations 20 deg apart, each crossing the beams
+// at three places not on one line (both ways when the latency is
+// estimated), and one tip pass.
+StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOptions& options,
+                                                       const Scenario& cell);
+
+// Every candidate of options.grid, laid out at `cell`.
+StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanOptions& options,
+                                                            const Scenario& cell);
+
+// Per pass, the information (tangent coordinates of CalibrationProblem:
+// rotation half angles, position, the tool's offset, the latency if
+// estimated) its noise-free edges at `cell` would add; zero for a pass that
+// meets no beam.
+StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<PlannedPass>& passes,
+                                                       const Scenario& cell, bool estimate_latency);
+
+// The information of a session's edges at `at` (same coordinates).
+StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
+                                             const CalibrationParameters& at,
+                                             bool estimate_latency);
+
+// The precision the information predicts (not determined where it is
+// singular in the metric of the observability analysis).
+FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information);
+
+// The cycle time the cell's accounting gives `passes` run in order, s.
+double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
+                             const FixedBeamCellOptions& timing);
+
+// Greedy: starting from `information` (full rank) after passes ending at
+// `last` (nullptr: none yet), adds candidates until the aim or `max_new`
+// passes. Returns the indices of the chosen candidates in order.
+std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
+                              const std::vector<PlannedPass>& candidates,
+                              const std::vector<Eigen::MatrixXd>& candidate_information,
+                              Eigen::MatrixXd information, const PlannedPass* last, int max_new);
+
+// The offline plan at the nominal cell: the seed and the greedy choice.
+StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options, const Scenario& nominal);
+
+// One estimate of the adaptive run.
+struct FixedBeamRound {
+  int passes = 0;                 // Run so far.
+  double predicted_p95_mm = 0.0;  // Of the estimate's own covariance.
+  double planned_p95_mm = 0.0;    // What the passes planned after it predict (0: none).
+  int planned_passes = 0;
+};
+
+struct FixedBeamPlanRun {
+  CalibrationParameters estimate;
+  Eigen::MatrixXd covariance;  // Of the final joint estimate, mm and rad (JointEstimate).
+  std::vector<std::string> labels;
+  double predicted_p95_mm = 0.0;  // Its own covariance's.
+  bool reached = false;           // predicted_p95_mm <= target_mm.
+  int passes = 0;
+  double cycle_time_s = 0.0;  // The cell's elapsed time over the run.
+  std::vector<FixedBeamRound> rounds;
+};
+
+// The adaptive procedure on a cell whose truth is unknown: the seed at the
+// nominal values of `nominal` (sensor, tool, its pose and offset), the joint
+// estimate, the rest planned at the estimate; repeated until the estimate's
+// own covariance predicts p95 <= target_mm or max_passes. `log` holds the
+// session header (sensor, tools including `nominal`'s first, by name) and
+// receives one observation per pass that met a beam (RunPasses);
+// `after_pass` (may be empty) is called after every pass, a non-OK status
+// stops the run. Fails when an estimate fails (the session so far stays in
+// `log`).
+StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
+    const FixedBeamPlanOptions& options, const Scenario& nominal, PassCell* cell, Session* log,
+    const std::function<Status(const Session&)>& after_pass = {});
+
+}  // namespace beamcal
+
+#endif  // BEAMCAL_MOTIONS_FIXED_BEAM_PLAN_H_
