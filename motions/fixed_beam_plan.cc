@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -10,6 +11,7 @@
 
 #include "core/geometry.h"
 #include "core/option_check.h"
+#include "estimator/fixed_beam_classic.h"
 #include "estimator/joint_estimator.h"
 #include "motions/planning_model.h"
 
@@ -24,6 +26,9 @@ constexpr int kToolRow = ParameterLayout::kPosition + 3;
 // its largest leaves a direction undetermined (double arithmetic keeps
 // about 1e-16 of it; the margin is for the sums of many passes).
 constexpr double kMinScaledEigenvalue = 1e-10;
+
+// The greedy choice's ridge, relative to each coordinate's information.
+constexpr double kRidge = 1e-8;
 
 // A shank direction in {S}: tilted by tilt_deg from z towards azimuth_deg.
 Eigen::Vector3d ShankAt(double tilt_deg, double azimuth_deg) {
@@ -131,19 +136,23 @@ StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOption
                                                        const Scenario& cell) {
   BEAMCAL_RETURN_IF_ERROR(options.Check());
   // Two orientations give the tool axis and the beam lines (the second
-  // tilted away from every beam, SeedTiltAzimuthDeg); the classic
-  // method needs crossings at 3 places not on one line at each (a plane of
+  // tilted away from every beam, SeedTiltAzimuthDeg); the classic method
+  // needs crossings at 3 places not on one line at each (a plane of
   // crossing centres per beam): two depths on one side, one between them on
-  // the other. The second orientation is turned about the shank too, so
-  // that the offset is seen from two sides.
-  const Eigen::Vector3d shanks[2] = {ShankAt(0.0, 0.0),
-                                     ShankAt(20.0, SeedTiltAzimuthDeg(cell.sensor))};
-  const double spins_deg[2] = {0.0, 90.0};
+  // the other. A third orientation, tilted across the second and crossing
+  // twice, makes the flange's rotations turn about two axes (the joint
+  // estimate's observability). Each is turned about the shank too, so that
+  // the offset is seen from several sides.
+  const double azimuth = SeedTiltAzimuthDeg(cell.sensor);
+  const Eigen::Vector3d shanks[3] = {ShankAt(0.0, 0.0), ShankAt(20.0, azimuth),
+                                     ShankAt(20.0, azimuth + 90.0)};
+  const double spins_deg[3] = {0.0, 90.0, 200.0};
+  const int places[3] = {3, 3, 2};
   const double depths_mm[3] = {8.0, 20.0, 14.0};
   const double offsets_mm[3] = {-3.0, -3.0, 4.0};
   std::vector<PlannedPass> seed;
-  for (int i = 0; i < 2; ++i) {
-    for (int j = 0; j < 3; ++j) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < places[i]; ++j) {
       SearchPattern pattern;
       pattern.shanks_in_sensor = {shanks[i]};
       pattern.spins_deg = {spins_deg[i]};
@@ -154,17 +163,67 @@ StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOption
       // One-way crossings leave the latency along with the sensor's
       // position along the pass direction.
       pattern.two_way = options.estimate_latency;
-      // One tip pass, after the first orientation's crossings, gives the
-      // tool's length.
-      pattern.tip_travel_mm =
-          i == 0 && j == 2 ? (options.grid.tip_travel_mm > 0.0 ? options.grid.tip_travel_mm : 15.0)
-                           : 0.0;
+      pattern.tip_travel_mm = 0.0;
       StatusOr<std::vector<PlannedPass>> passes = PassesAt(pattern, cell);
       if (!passes.ok()) return passes.status();
       seed.insert(seed.end(), passes->begin(), passes->end());
     }
   }
+  // Last, one tip pass at the first orientation gives the tool's length
+  // (RunFixedBeamPlan re-aims it from the crossings: AimTipPass).
+  SearchPattern tip;
+  tip.shanks_in_sensor = {shanks[0]};
+  tip.spins_deg = {spins_deg[0]};
+  tip.depths_mm = {depths_mm[0]};
+  tip.offsets_mm = {0.0};
+  tip.speeds_mm_s = {options.speed_mm_s};
+  tip.tip_travel_mm = options.grid.tip_travel_mm > 0.0 ? options.grid.tip_travel_mm : 15.0;
+  StatusOr<std::vector<PlannedPass>> passes = PassesAt(tip, cell);
+  if (!passes.ok()) return passes.status();
+  seed.push_back(passes->back());
   return seed;
+}
+
+PlannedPass AimTipPass(const Session& session, const PlannedPass& tip) {
+  const FixedBeamEdges edges = PairLatchedEdges(session, FixedBeamClassicOptions());
+  // Per beam 0 and 1, the plane of the flange positions where the tool's
+  // axis meets the beam's line (through the crossing centres at the tip's
+  // orientation): the tip pass runs along the line both planes share.
+  Eigen::Vector3d normals[2], centroids[2];
+  for (int k = 0; k < 2; ++k) {
+    std::vector<Eigen::Vector3d> centres;
+    for (const BeamCrossing& c : edges.crossings)
+      if (c.beam == k &&
+          RotationErrorDeg(Eigen::Quaterniond(c.flange_rotation), tip.from.rotation) < 0.5)
+        centres.push_back(c.centre);
+    if (centres.size() < 3) return tip;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& c : centres) centroid += c / centres.size();
+    Eigen::MatrixXd spread(centres.size(), 3);
+    for (size_t i = 0; i < centres.size(); ++i) spread.row(i) = (centres[i] - centroid).transpose();
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(spread, Eigen::ComputeFullV);
+    // Centres on one line (or one point) give no plane.
+    if (!(svd.singularValues()(1) > 0.1)) return tip;
+    normals[k] = svd.matrixV().col(2);
+    centroids[k] = centroid;
+  }
+  Eigen::Vector3d along = normals[0].cross(normals[1]);
+  if (!(along.norm() > 0.05)) return tip;  // Planes within 3 deg: no line.
+  along.normalize();
+  const Eigen::Vector3d planned = tip.to.translation - tip.from.translation;
+  if (along.dot(planned) < 0.0) along = -along;
+  // The point of the line nearest the planned pass' middle:
+  // m + [n0 n1] lambda on both planes.
+  const Eigen::Vector3d middle = 0.5 * (tip.from.translation + tip.to.translation);
+  Eigen::Matrix<double, 3, 2> n;
+  n << normals[0], normals[1];
+  const Eigen::Vector2d offsets(normals[0].dot(centroids[0] - middle),
+                                normals[1].dot(centroids[1] - middle));
+  const Eigen::Vector3d point = middle + n * (n.transpose() * n).ldlt().solve(offsets);
+  PlannedPass aimed = tip;
+  aimed.from.translation = point - 0.5 * planned.norm() * along;
+  aimed.to.translation = point + 0.5 * planned.norm() * along;
+  return aimed;
 }
 
 StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanOptions& options,
@@ -192,12 +251,13 @@ StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanO
 }
 
 StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
-                                             const CalibrationParameters& at,
-                                             bool estimate_latency) {
+                                             const CalibrationParameters& at, bool estimate_latency,
+                                             Eigen::VectorXd* metric) {
   ProblemOptions problem_options = ProblemOptions::WithNoiseOf(session);
   problem_options.measurements = MeasurementKind::kEdges;
   problem_options.estimate_latency = estimate_latency;
   CalibrationProblem problem(session, at, problem_options);
+  if (metric) *metric = problem.layout().TangentToMetric();
   int residuals = 0;
   return problem.Information(&residuals);
 }
@@ -286,13 +346,17 @@ std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
   const double aim = options.aim_fraction * options.target_mm;
   while (static_cast<int>(chosen.size()) < max_new) {
     const FixedBeamPrecision now = PrecisionOf(information);
-    if (!now.determined || now.tool_p95_mm <= aim) break;
-    const double before = ToolTrace(information);
+    if (now.determined && now.tool_p95_mm <= aim) break;
+    // A ridge of 1e-8 of each coordinate's information keeps undetermined
+    // directions finite (and large): a pass that determines one gains most.
+    const Eigen::MatrixXd ridged =
+        information + Eigen::MatrixXd(kRidge * information.diagonal().asDiagonal());
+    const double before = ToolTrace(ridged);
     int best = -1;
     double best_score = 0.0;
     for (size_t c = 0; c < candidates.size(); ++c) {
       if (candidate_information[c].isZero(0.0)) continue;  // Meets no beam.
-      const double gain = before - ToolTrace(information + candidate_information[c]);
+      const double gain = before - ToolTrace(ridged + candidate_information[c]);
       const double cost =
           options.per_second
               ? PassSeconds(candidates[c], last || !chosen.empty() ? &last_end : nullptr,
@@ -353,25 +417,58 @@ struct RoundEstimate {
   Eigen::MatrixXd covariance;
   std::vector<std::string> labels;
   double p95_mm = 0.0;
+  // The undetermined directions (Observability::null_space).
+  Eigen::MatrixXd null_space;
 };
 
+// `information` without what it tells along `null_space` (columns
+// orthonormal in the metric `metric`): where the joint estimate's geometric
+// analysis finds a direction undetermined, the greedy choice must see it so
+// (J^T J at a partial estimate can hold a little of it).
+Eigen::MatrixXd WithoutNullSpace(const Eigen::MatrixXd& information,
+                                 const Eigen::MatrixXd& null_space, const Eigen::VectorXd& metric) {
+  if (null_space.cols() == 0) return information;
+  const Eigen::MatrixXd v = metric.asDiagonal() * null_space;
+  const Eigen::MatrixXd keep = Eigen::MatrixXd::Identity(v.rows(), v.rows()) - v * v.transpose();
+  const Eigen::VectorXd inverse = metric.cwiseInverse();
+  const Eigen::MatrixXd in_metric = inverse.asDiagonal() * information * inverse.asDiagonal();
+  return metric.asDiagonal() * (keep * in_metric * keep) * metric.asDiagonal();
+}
+
+// The joint estimate, partial where the passes so far leave directions
+// undetermined (the next passes are planned to fill them: its p95 is then
+// infinite), started from the classic method or, where that fails (a tip
+// pass that missed), from the nominal values.
 StatusOr<RoundEstimate> EstimateRound(const FixedBeamPlanOptions& options, const Session& log,
-                                      const std::string& tool, int passes) {
+                                      const Scenario& nominal, int tool, int passes) {
   JointEstimatorOptions joint;
   joint.measurements = MeasurementKind::kEdges;
   joint.estimate_latency = options.estimate_latency;
+  joint.allow_partial = true;
   JointEstimate details;
-  const StatusOr<CalibrationResult> result = EstimateJoint(log, joint, &details);
+  StatusOr<CalibrationResult> result = EstimateJoint(log, joint, &details);
+  if (!result.ok()) {
+    CalibrationParameters initial = CalibrationParameters::FromSession(log);
+    initial.base_from_sensor = nominal.base_from_sensor;
+    initial.tcp_in_flange[tool] = nominal.tools.front().tcp_in_flange;
+    joint.initialization = Initialization::kGiven;
+    joint.initial = initial;
+    result = EstimateJoint(log, joint, &details);
+  }
   if (!result.ok())
     return Status(result.status().code(), "the joint estimate after " + std::to_string(passes) +
                                               " passes: " + result.status().message());
-  const int row = LabelIndex(details.labels, tool + ".x");
-  if (row < 0) return Status::Unobservable("the joint estimate has no offset of tool " + tool);
+  const std::string& name = log.tools[tool].name;
+  const int row = LabelIndex(details.labels, name + ".x");
+  if (row < 0) return Status::Unobservable("the joint estimate has no offset of tool " + name);
   RoundEstimate out;
   out.parameters = details.parameters;
   out.covariance = details.covariance;
   out.labels = details.labels;
-  out.p95_mm = NormQuantile95(details.covariance.block<3, 3>(row, row));
+  out.null_space = details.observability.null_space;
+  out.p95_mm = details.observability.complete()
+                   ? NormQuantile95(details.covariance.block<3, 3>(row, row))
+                   : INFINITY;
   return out;
 }
 
@@ -388,9 +485,12 @@ StatusOr<std::vector<PlannedPass>> ReplanAt(const FixedBeamPlanOptions& options,
   StatusOr<std::vector<Eigen::MatrixXd>> candidate_information =
       PassInformation(*candidates, at, options.estimate_latency);
   if (!candidate_information.ok()) return candidate_information.status();
+  Eigen::VectorXd metric;
   StatusOr<Eigen::MatrixXd> information =
-      SessionInformation(log, estimate.parameters, options.estimate_latency);
+      SessionInformation(log, estimate.parameters, options.estimate_latency, &metric);
   if (!information.ok()) return information.status();
+  if (estimate.null_space.rows() == information->rows())
+    *information = WithoutNullSpace(*information, estimate.null_space, metric);
   if (information->rows() != (*candidate_information)[0].rows())
     return Status::Failed("the session's unknowns differ from the planner's");
   const std::vector<int> chosen =
@@ -426,13 +526,16 @@ StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
   // Pass indices continue over the rounds, so that observation ids stay
   // unique and name the pass.
   int run = 0;
-  BEAMCAL_RETURN_IF_ERROR(RunPasses(*seed, tool, cell, log, run, after_pass));
-  run += static_cast<int>(seed->size());
-  PlannedPass last = seed->back();
+  std::vector<PlannedPass> crossings(seed->begin(), seed->end() - 1);
+  BEAMCAL_RETURN_IF_ERROR(RunPasses(crossings, tool, cell, log, run, after_pass));
+  run += static_cast<int>(crossings.size());
+  PlannedPass last = AimTipPass(*log, seed->back());
+  BEAMCAL_RETURN_IF_ERROR(RunPasses({last}, tool, cell, log, run, after_pass));
+  ++run;
 
   FixedBeamPlanRun out;
   while (true) {
-    StatusOr<RoundEstimate> estimate = EstimateRound(options, *log, tool, run);
+    StatusOr<RoundEstimate> estimate = EstimateRound(options, *log, nominal, tool_index, run);
     if (!estimate.ok()) return estimate.status();
     FixedBeamRound round;
     round.passes = run;

@@ -91,12 +91,19 @@ struct FixedBeamPlan {
 // offset of `cell` (its base_from_sensor and first tool), and its latency.
 CalibrationParameters NominalParameters(const Scenario& cell);
 
-// The seed: what the classic start (EstimateFixedBeamClassic) needs. Two
-// shank orientations 20 deg apart, each crossing the beams
-// at three places not on one line (both ways when the latency is
-// estimated), and one tip pass.
+// The seed: what the classic start (EstimateFixedBeamClassic) and the joint
+// estimate need. Three shank orientations, the first two crossing the
+// beams at three places not on one line each, the third twice (all both
+// ways when the latency is estimated), and last one tip pass.
 StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOptions& options,
                                                        const Scenario& cell);
+
+// The tip pass `tip` moved onto the line of flange positions where the
+// tool's axis meets beams 0 and 1, found from the crossings of `session` at
+// its orientation (their centres' planes): a nominal cell a few mm off would
+// have the shank pass beside the beams. `tip` itself where the crossings
+// give no such line.
+PlannedPass AimTipPass(const Session& session, const PlannedPass& tip);
 
 // Every candidate of options.grid, laid out at `cell`.
 StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanOptions& options,
@@ -109,10 +116,11 @@ StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanO
 StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<PlannedPass>& passes,
                                                        const Scenario& cell, bool estimate_latency);
 
-// The information of a session's edges at `at` (same coordinates).
+// The information of a session's edges at `at` (same coordinates), and
+// the metric of its coordinates (ParameterLayout::TangentToMetric) if asked.
 StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
-                                             const CalibrationParameters& at,
-                                             bool estimate_latency);
+                                             const CalibrationParameters& at, bool estimate_latency,
+                                             Eigen::VectorXd* metric = nullptr);
 
 // The precision the information predicts (not determined where it is
 // singular in the metric of the observability analysis).
@@ -122,7 +130,7 @@ FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information);
 double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
                              const FixedBeamCellOptions& timing);
 
-// Greedy: starting from `information` (full rank) after passes ending at
+// Greedy: starting from `information` after passes ending at
 // `last` (nullptr: none yet), adds candidates until the aim or `max_new`
 // passes. Returns the indices of the chosen candidates in order.
 std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
@@ -145,8 +153,10 @@ struct FixedBeamPlanRun {
   CalibrationParameters estimate;
   Eigen::MatrixXd covariance;  // Of the final joint estimate, mm and rad (JointEstimate).
   std::vector<std::string> labels;
-  double predicted_p95_mm = 0.0;  // Its own covariance's.
-  bool reached = false;           // predicted_p95_mm <= target_mm.
+  // Its own covariance's; infinite while the passes leave an unknown
+  // undetermined (then not reached).
+  double predicted_p95_mm = 0.0;
+  bool reached = false;  // predicted_p95_mm <= target_mm.
   int passes = 0;
   double cycle_time_s = 0.0;  // The cell's elapsed time over the run.
   std::vector<FixedBeamRound> rounds;

@@ -85,16 +85,24 @@ TEST(FixedBeamPlanTest, CycleTimeIsTheCellsAccounting) {
   EXPECT_NEAR(cell->ElapsedSeconds(), 1.4 + d / 250.0, 1e-12);
 }
 
+// On this fork the seed alone predicts 0.05 mm; a target of 0.02 mm makes
+// the greedy choice add passes.
+FixedBeamPlanOptions Tight() {
+  FixedBeamPlanOptions options;
+  options.target_mm = 0.02;
+  return options;
+}
+
 // The plan's prediction is the Cramer-Rao bound of the session its passes
 // give (the estimator's covariance code at the truth), and it reaches the
 // aim with fewer passes than the standard pattern's 36.
 TEST(FixedBeamPlanTest, PlanPredictsItsSessionsBound) {
   const Scenario s = Fork();
-  FixedBeamPlanOptions options;
+  const FixedBeamPlanOptions options = Tight();
   const StatusOr<FixedBeamPlan> plan = PlanFixedBeam(options, s);
   ASSERT_TRUE(plan.ok()) << plan.status().message();
   EXPECT_TRUE(plan->reaches_target);
-  EXPECT_LE(plan->predicted.tool_p95_mm, 0.85 * 0.05);
+  EXPECT_LE(plan->predicted.tool_p95_mm, 0.85 * 0.02);
   EXPECT_LT(plan->passes.size(), 36u);
   EXPECT_GT(plan->passes.size(), static_cast<size_t>(plan->seed_passes));
   std::mt19937_64 rng(2);
@@ -120,14 +128,14 @@ TEST(FixedBeamPlanTest, NoiseFreeAdaptiveRunRecoversTheTruth) {
   std::unique_ptr<FixedBeamCell> cell = QuietCell(truth, &rng);
   Session log = EmptyLog(truth);
   int calls = 0;
-  const StatusOr<FixedBeamPlanRun> run = RunFixedBeamPlan(FixedBeamPlanOptions(), Nominal(truth),
-                                                          cell.get(), &log, [&](const Session&) {
-                                                            ++calls;
-                                                            return Status::Ok();
-                                                          });
+  const StatusOr<FixedBeamPlanRun> run =
+      RunFixedBeamPlan(Tight(), Nominal(truth), cell.get(), &log, [&](const Session&) {
+        ++calls;
+        return Status::Ok();
+      });
   ASSERT_TRUE(run.ok()) << run.status().message();
   EXPECT_TRUE(run->reached);
-  EXPECT_LE(run->predicted_p95_mm, 0.05);
+  EXPECT_LE(run->predicted_p95_mm, 0.02);
   EXPECT_LT(run->passes, 36);
   EXPECT_EQ(calls, run->passes);
   EXPECT_GE(run->rounds.size(), 2u);
@@ -148,7 +156,7 @@ TEST(FixedBeamPlanTest, NoiseFreeRunRecoversTheLatencyWhenEstimated) {
   std::mt19937_64 rng(4);
   std::unique_ptr<FixedBeamCell> cell = QuietCell(truth, &rng, 3.0);
   Session log = EmptyLog(truth);
-  FixedBeamPlanOptions options;
+  FixedBeamPlanOptions options = Tight();
   options.estimate_latency = true;
   const StatusOr<FixedBeamPlanRun> run =
       RunFixedBeamPlan(options, Nominal(truth), cell.get(), &log);
@@ -181,7 +189,7 @@ TEST(FixedBeamPlanTest, BadOptionsAreRefusedByName) {
   EXPECT_EQ(plan.status().code(), StatusCode::kInvalidInput);
   EXPECT_NE(plan.status().message().find("target_mm"), std::string::npos);
   FixedBeamPlanOptions few;
-  few.max_passes = 2;  // The seed alone has 7.
+  few.max_passes = 2;  // The seed alone has 9.
   std::mt19937_64 rng(6);
   const Scenario s = Fork();
   std::unique_ptr<FixedBeamCell> cell = QuietCell(s, &rng);

@@ -1,0 +1,125 @@
+// The fixed-beam planner against the standard search pattern (issue 15,
+// "the shortest pass sequence reaches tool p95 <= 0.05 mm with fewer passes
+// than the standard pattern"): over random fork cells, the adaptive plan
+// (seed at nominal values off the truth, replanned at the estimate) and the
+// standard pattern on the same cells, both with the joint estimate; the
+// pass counts, cycle times and the p95 of |dt - t_true| of both, and the
+// plan's predicted p95 beside its achieved one.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "bench/fixed_beam_trial.h"
+#include "estimator/joint_estimator.h"
+#include "motions/fixed_beam_plan.h"
+#include "sim/fixed_beam_cell.h"
+
+namespace beamcal {
+namespace {
+
+double P95(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(std::ceil(0.95 * v.size())) - 1];
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s += x;
+  return s / v.size();
+}
+
+double Max(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+
+// What a real cell starts from: the sensor up to 2 mm and 1 deg off its
+// truth, the tool up to 2 mm off.
+Scenario NominalOf(const Scenario& truth, std::mt19937_64* rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Scenario nominal = truth;
+  const Eigen::Vector3d axis = Eigen::Vector3d(u(*rng), u(*rng), u(*rng)).normalized();
+  nominal.base_from_sensor.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(u(*rng) * kDegToRad, axis)) *
+      nominal.base_from_sensor.rotation;
+  nominal.base_from_sensor.translation += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  nominal.tools[0].tcp_in_flange += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  return nominal;
+}
+
+struct Tally {
+  std::vector<double> error_mm, passes, cycle_s, predicted_mm;
+};
+
+// N = 200 cells (about 40 s on one core). The achieved p95 is the 190th of
+// 200 errors: if the errors' true p95 were at the target, the count above
+// it would be Binomial(200, 0.05), 10 +- 3.1; the plan aims at 85% of the
+// target, where (|dt| ~ 3-dof Gaussian, p95 = 2.8 sigma, so 0.05 mm is
+// 3.3 sigma) about 1.5% of cells exceed it, 3 +- 1.7 expected against the
+// 10 allowed: the gate fails only for a plan that misses its aim.
+TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStandardPattern) {
+  constexpr int kCells = 200;
+  const FixedBeamTrialOptions trial;  // 100 mm/s, 0.1 ms jitter: sigma_edge 0.01 mm.
+  FixedBeamPlanOptions plan_options;
+  JointEstimatorOptions joint;
+  joint.measurements = MeasurementKind::kEdges;
+  std::mt19937_64 rng(2015);
+  Tally standard, plan;
+  int failed = 0;
+  for (int i = 0; i < kCells; ++i) {
+    const Scenario cell = RandomFixedBeamCell(trial.SigmaEdgeMm(), &rng);
+    const Eigen::Vector3d& t = cell.tools[0].tcp_in_flange;
+
+    std::mt19937_64 standard_draws(rng());
+    const StatusOr<TrialSession> search = FixedBeamSearch(cell, trial, &standard_draws);
+    ASSERT_TRUE(search.ok()) << search.status().message();
+    const StatusOr<CalibrationResult> estimate = EstimateJoint(search->session, joint);
+    EXPECT_TRUE(estimate.ok()) << "cell " << i << ": " << estimate.status().message();
+    if (estimate.ok()) {
+      standard.error_mm.push_back((estimate->tools[0].offset - t).norm());
+      standard.passes.push_back(search->robot_poses);
+      standard.cycle_s.push_back(search->cycle_time_s);
+    }
+
+    std::mt19937_64 plan_draws(rng());
+    const Scenario nominal = NominalOf(cell, &plan_draws);
+    FixedBeamCellOptions cell_options;
+    cell_options.jitter_ms = trial.jitter_ms;
+    StatusOr<std::unique_ptr<FixedBeamCell>> unit =
+        FixedBeamCell::Create(cell, cell_options, &plan_draws);
+    ASSERT_TRUE(unit.ok());
+    Session log = cell.SessionSkeleton();
+    log.observations.clear();
+    const StatusOr<FixedBeamPlanRun> run =
+        RunFixedBeamPlan(plan_options, nominal, unit->get(), &log);
+    EXPECT_TRUE(run.ok()) << "cell " << i << ": " << run.status().message();
+    if (!run.ok()) {
+      ++failed;
+      continue;
+    }
+    plan.error_mm.push_back((run->estimate.tcp_in_flange[0] - t).norm());
+    plan.passes.push_back(run->passes);
+    plan.cycle_s.push_back(run->cycle_time_s);
+    plan.predicted_mm.push_back(run->predicted_p95_mm);
+  }
+  ASSERT_GT(plan.error_mm.size(), 0u);
+  ASSERT_GT(standard.error_mm.size(), 0u);
+  std::cout << "over " << kCells << " random forks (sigma_edge " << trial.SigmaEdgeMm()
+            << " mm), tool error p95, passes mean/max, cycle time mean/max:\n"
+            << "  standard pattern: " << P95(standard.error_mm) << " mm, " << Mean(standard.passes)
+            << "/" << Max(standard.passes) << ", " << Mean(standard.cycle_s) << "/"
+            << Max(standard.cycle_s) << " s\n"
+            << "  plan (target " << plan_options.target_mm << " mm): " << P95(plan.error_mm)
+            << " mm achieved, predicted mean " << Mean(plan.predicted_mm) << " max "
+            << Max(plan.predicted_mm) << " mm; " << Mean(plan.passes) << "/" << Max(plan.passes)
+            << ", " << Mean(plan.cycle_s) << "/" << Max(plan.cycle_s) << " s; failed " << failed
+            << "\n";
+  EXPECT_EQ(failed, 0);
+  EXPECT_LE(P95(plan.error_mm), plan_options.target_mm);
+  EXPECT_LT(Mean(plan.passes), Mean(standard.passes));
+}
+
+}  // namespace
+}  // namespace beamcal
