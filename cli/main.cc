@@ -47,11 +47,16 @@ const std::vector<Command>& Commands() {
        "(--sigma-edge=0: noise-free). --device=fixed-beam: the search pattern of a fixed-beam "
        "unit (--scenario=paper a set fork cell, random a random one; --fork-*, --speed-mm-s, "
        "--latency-ms, --jitter-ms, --path-mm, --beam-width; --sigma-edge is the noise the session "
-       "declares).",
-       {"device",      "scenario", "plan",       "seed",           "sigma_edge",  "target_mm",
-        "two_way",     "spurious", "latency_ms", "beam_width",     "robot_mm",    "robot_deg",
-        "calibration", "tool",     "tool_shift", "sensor_shift",   "alpha",       "speed_mm_s",
-        "jitter_ms",   "path_mm",  "fork_beams", "fork_angle_deg", "fork_gap_mm", "out"},
+       "declares), or with --plan=minimal the fixed-beam planner: the fewest passes that reach "
+       "a tool error p95 of --target-mm (default 0.05 there), replanned at each estimate, "
+       "--estimate-latency to plan for the latency too.",
+       {"device",      "scenario",       "plan",        "seed",
+        "sigma_edge",  "target_mm",      "two_way",     "spurious",
+        "latency_ms",  "beam_width",     "robot_mm",    "robot_deg",
+        "calibration", "tool",           "tool_shift",  "sensor_shift",
+        "alpha",       "speed_mm_s",     "jitter_ms",   "path_mm",
+        "fork_beams",  "fork_angle_deg", "fork_gap_mm", "estimate_latency",
+        "out"},
        RunSimulate,
        {{"out",
          "Session file to write, '-' for standard output (the summary then goes to "

@@ -1,5 +1,6 @@
 // beamcal simulate --device=fixed-beam ... --out=FILE: the search pattern of
-// a simulated fixed-beam unit (sim/fixed_beam_cell.h).
+// a simulated fixed-beam unit (sim/fixed_beam_cell.h), or with
+// --plan=minimal the planner's adaptive run (motions/fixed_beam_plan.h).
 #include <cmath>
 #include <iostream>
 #include <random>
@@ -12,6 +13,7 @@
 #include "core/session_io.h"
 #include "core/text.h"
 #include "gflags/gflags.h"
+#include "motions/fixed_beam_plan.h"
 #include "sim/fixed_beam_cell.h"
 
 namespace beamcal::cli {
@@ -26,8 +28,8 @@ Status InRange(const char* flag, double v, double min, double max, const char* u
 
 // The actuated sensor's flags that mean nothing for a fixed-beam unit.
 Status RefuseActuatedFlags() {
-  for (const char* name : {"plan", "target_mm", "two_way", "spurious", "robot_mm", "robot_deg",
-                           "calibration", "tool_shift", "sensor_shift"}) {
+  for (const char* name : {"two_way", "spurious", "robot_mm", "robot_deg", "calibration",
+                           "tool_shift", "sensor_shift"}) {
     gflags::CommandLineFlagInfo info;
     if (gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default) {
       std::string flag = name;
@@ -45,7 +47,14 @@ struct FixedBeamRun {
   ForkGeometry fork;
   FixedBeamCellOptions cell;
   SearchPattern pattern;
+  bool minimal = false;  // The planner rather than the standard pattern.
+  FixedBeamPlanOptions plan;
 };
+
+bool FlagGiven(const char* name) {
+  gflags::CommandLineFlagInfo info;
+  return gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default;
+}
 
 StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   BEAMCAL_RETURN_IF_ERROR(RefuseActuatedFlags());
@@ -75,6 +84,24 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
   run.cell.jitter_ms = FLAGS_jitter_ms;
   run.cell.path_mm = FLAGS_path_mm;
   run.pattern.speeds_mm_s = {FLAGS_speed_mm_s};
+  // --plan's default (paper) is the standard pattern here.
+  if (FLAGS_plan != "paper" && FLAGS_plan != "standard" && FLAGS_plan != "minimal")
+    return Status::InvalidInput("--plan: \"" + FLAGS_plan +
+                                "\" is not one of standard, minimal for --device=fixed-beam");
+  run.minimal = FLAGS_plan == "minimal";
+  if (!run.minimal && (FlagGiven("target_mm") || FlagGiven("estimate_latency")))
+    return Status::InvalidInput(
+        "--target-mm and --estimate-latency plan the passes: they need --plan=minimal");
+  run.plan.speed_mm_s = FLAGS_speed_mm_s;
+  run.plan.estimate_latency = FLAGS_estimate_latency;
+  // The fixed-beam target is the p95 of |dt| (issue 15: 0.05 mm).
+  if (FlagGiven("target_mm")) {
+    BEAMCAL_RETURN_IF_ERROR(InRange("--target-mm", FLAGS_target_mm, 1e-4, 10.0, "mm"));
+    run.plan.target_mm = FLAGS_target_mm;
+  }
+  if (run.minimal && FLAGS_sigma_edge == 0.0)
+    return Status::InvalidInput(
+        "--plan=minimal plans for the declared --sigma-edge: give one above 0");
   return run;
 }
 
@@ -92,7 +119,24 @@ int RunSimulateFixedBeam() {
       FLAGS_scenario == "random" ? RandomForkScenario(run->fork, &rng) : ForkScenario(run->fork);
   StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);
   if (!cell.ok()) return Fail(cell.status());
-  const StatusOr<Session> session = RunSearchPattern(run->pattern, cell->get());
+  StatusOr<Session> session = Session();
+  std::string what = "the search pattern";
+  if (run->minimal) {
+    // The planner starts from the simulated cell's values, as a real cell's
+    // nominal ones, and estimates the rest.
+    session = scenario.SessionSkeleton();
+    session->observations.clear();
+    const StatusOr<FixedBeamPlanRun> plan =
+        RunFixedBeamPlan(run->plan, scenario, cell->get(), &*session);
+    if (!plan.ok()) return Fail(plan.status());
+    what = "the minimal plan (target p95 " + Fixed(run->plan.target_mm, 3) + " mm, predicted " +
+           (std::isfinite(plan->predicted_p95_mm) ? Fixed(plan->predicted_p95_mm, 4) + " mm"
+                                                  : std::string("not determined")) +
+           (plan->reached ? "" : ", target not reached") + ", " +
+           std::to_string(plan->rounds.size()) + " estimates)";
+  } else {
+    session = RunSearchPattern(run->pattern, cell->get());
+  }
   if (!session.ok()) return Fail(session.status());
   const StatusOr<std::string> text = SessionToJson(*session);
   if (!text.ok()) return Fail(text.status());
@@ -102,9 +146,9 @@ int RunSimulateFixedBeam() {
   for (const Observation& o : session->observations) edges += static_cast<int>(o.edges.size());
   (IsStdout(FLAGS_out) ? std::cerr : std::cout)
       << "simulated a fixed-beam unit (" << scenario.name << ", " << FLAGS_fork_beams
-      << " beams, seed " << FLAGS_seed << ") with the search pattern at "
-      << Fixed(FLAGS_speed_mm_s, 0) << " mm/s: " << session->observations.size() << " passes, "
-      << edges << " edges, cycle time " << Fixed((*cell)->ElapsedSeconds(), 1) << " s\n"
+      << " beams, seed " << FLAGS_seed << ") with " << what << " at " << Fixed(FLAGS_speed_mm_s, 0)
+      << " mm/s: " << session->observations.size() << " passes, " << edges << " edges, cycle time "
+      << Fixed((*cell)->ElapsedSeconds(), 1) << " s\n"
       << (IsStdout(FLAGS_out) ? std::string("wrote it to standard output") : "wrote " + FLAGS_out)
       << "\n";
   return 0;

@@ -147,7 +147,7 @@ StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOption
   const Eigen::Vector3d shanks[3] = {ShankAt(0.0, 0.0), ShankAt(20.0, azimuth),
                                      ShankAt(20.0, azimuth + 90.0)};
   const double spins_deg[3] = {0.0, 90.0, 200.0};
-  const int places[3] = {3, 3, 2};
+  const int places[3] = {3, 3, 1};
   const double depths_mm[3] = {8.0, 20.0, 14.0};
   const double offsets_mm[3] = {-3.0, -3.0, 4.0};
   std::vector<PlannedPass> seed;
@@ -438,7 +438,8 @@ Eigen::MatrixXd WithoutNullSpace(const Eigen::MatrixXd& information,
 // The joint estimate, partial where the passes so far leave directions
 // undetermined (the next passes are planned to fill them: its p95 is then
 // infinite), started from the classic method or, where that fails (a tip
-// pass that missed), from the nominal values.
+// pass that missed, a wrong minimum), from the nominal values; where both
+// fail, the classic estimate to plan at (p95 infinite).
 StatusOr<RoundEstimate> EstimateRound(const FixedBeamPlanOptions& options, const Session& log,
                                       const Scenario& nominal, int tool, int passes) {
   JointEstimatorOptions joint;
@@ -447,17 +448,29 @@ StatusOr<RoundEstimate> EstimateRound(const FixedBeamPlanOptions& options, const
   joint.allow_partial = true;
   JointEstimate details;
   StatusOr<CalibrationResult> result = EstimateJoint(log, joint, &details);
+  CalibrationParameters initial = CalibrationParameters::FromSession(log);
+  initial.base_from_sensor = nominal.base_from_sensor;
+  initial.tcp_in_flange[tool] = nominal.tools.front().tcp_in_flange;
   if (!result.ok()) {
-    CalibrationParameters initial = CalibrationParameters::FromSession(log);
-    initial.base_from_sensor = nominal.base_from_sensor;
-    initial.tcp_in_flange[tool] = nominal.tools.front().tcp_in_flange;
     joint.initialization = Initialization::kGiven;
     joint.initial = initial;
     result = EstimateJoint(log, joint, &details);
   }
-  if (!result.ok())
-    return Status(result.status().code(), "the joint estimate after " + std::to_string(passes) +
-                                              " passes: " + result.status().message());
+  if (!result.ok()) {
+    // From both starts into a wrong minimum (a few passes that graze a
+    // beam): plan more passes at the classic estimate; the next round's
+    // joint estimate has their data too.
+    const StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(log);
+    if (!classic.ok())
+      return Status(result.status().code(), "the joint estimate after " + std::to_string(passes) +
+                                                " passes: " + result.status().message());
+    RoundEstimate out;
+    out.parameters = initial;
+    out.parameters.base_from_sensor = classic->base_from_sensor;
+    out.parameters.tcp_in_flange[tool] = classic->tools[tool].offset;
+    out.p95_mm = INFINITY;
+    return out;
+  }
   const std::string& name = log.tools[tool].name;
   const int row = LabelIndex(details.labels, name + ".x");
   if (row < 0) return Status::Unobservable("the joint estimate has no offset of tool " + name);

@@ -53,21 +53,22 @@ struct Tally {
   std::vector<double> error_mm, passes, cycle_s, predicted_mm;
 };
 
-// N = 200 cells (about 40 s on one core). The achieved p95 is the 190th of
-// 200 errors: if the errors' true p95 were at the target, the count above
-// it would be Binomial(200, 0.05), 10 +- 3.1; the plan aims at 85% of the
-// target, where (|dt| ~ 3-dof Gaussian, p95 = 2.8 sigma, so 0.05 mm is
-// 3.3 sigma) about 1.5% of cells exceed it, 3 +- 1.7 expected against the
-// 10 allowed: the gate fails only for a plan that misses its aim.
+// N = 1000 cells (about 10 s on one core). The achieved p95 is the 950th
+// of 1000 errors: if the errors' true p95 were at the target, the count
+// above it would be Binomial(1000, 0.05), 50 +- 6.9; the plan stops where a
+// cell's predicted p95 is at most the target and aims at 85% of it, where
+// (|dt| about a 3-dof Gaussian, p95 = 2.8 sigma, so 0.05 mm is 3.3 sigma or
+// more) about 1.5% of cells exceed it, 15 +- 3.8 expected against the 50
+// allowed: the gate fails only for a plan that misses its aim.
 TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStandardPattern) {
-  constexpr int kCells = 200;
+  constexpr int kCells = 1000;
   const FixedBeamTrialOptions trial;  // 100 mm/s, 0.1 ms jitter: sigma_edge 0.01 mm.
   FixedBeamPlanOptions plan_options;
   JointEstimatorOptions joint;
   joint.measurements = MeasurementKind::kEdges;
   std::mt19937_64 rng(2015);
   Tally standard, plan;
-  int failed = 0;
+  int failed = 0, unreached = 0;
   for (int i = 0; i < kCells; ++i) {
     const Scenario cell = RandomFixedBeamCell(trial.SigmaEdgeMm(), &rng);
     const Eigen::Vector3d& t = cell.tools[0].tcp_in_flange;
@@ -102,7 +103,12 @@ TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStanda
     plan.error_mm.push_back((run->estimate.tcp_in_flange[0] - t).norm());
     plan.passes.push_back(run->passes);
     plan.cycle_s.push_back(run->cycle_time_s);
-    plan.predicted_mm.push_back(run->predicted_p95_mm);
+    // A run whose estimate leaves an unknown undetermined after max_passes
+    // predicts nothing (infinite).
+    if (run->reached)
+      plan.predicted_mm.push_back(run->predicted_p95_mm);
+    else
+      ++unreached;
   }
   ASSERT_GT(plan.error_mm.size(), 0u);
   ASSERT_GT(standard.error_mm.size(), 0u);
@@ -112,11 +118,15 @@ TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStanda
             << "/" << Max(standard.passes) << ", " << Mean(standard.cycle_s) << "/"
             << Max(standard.cycle_s) << " s\n"
             << "  plan (target " << plan_options.target_mm << " mm): " << P95(plan.error_mm)
-            << " mm achieved, predicted mean " << Mean(plan.predicted_mm) << " max "
+            << " mm achieved, predicted (reached runs) mean " << Mean(plan.predicted_mm) << " max "
             << Max(plan.predicted_mm) << " mm; " << Mean(plan.passes) << "/" << Max(plan.passes)
             << ", " << Mean(plan.cycle_s) << "/" << Max(plan.cycle_s) << " s; failed " << failed
-            << "\n";
+            << ", target not reached " << unreached << "\n";
   EXPECT_EQ(failed, 0);
+  // The joint estimate's geometric observability analysis calls a sensor
+  // rotation undetermined on a few 3-beam forks at 60 deg that J^T J
+  // determines (2 of the 200; docs/PLANNER.md): at most 1%.
+  EXPECT_LE(unreached, kCells / 100);
   EXPECT_LE(P95(plan.error_mm), plan_options.target_mm);
   EXPECT_LT(Mean(plan.passes), Mean(standard.passes));
 }
