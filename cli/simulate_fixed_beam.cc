@@ -132,8 +132,8 @@ int RunSimulateFixedBeam() {
     what = "the minimal plan (target p95 " + Fixed(run->plan.target_mm, 3) + " mm, predicted " +
            (std::isfinite(plan->predicted_p95_mm) ? Fixed(plan->predicted_p95_mm, 4) + " mm"
                                                   : std::string("not determined")) +
-           (plan->reached ? "" : ", target not reached") + ", " +
-           std::to_string(plan->rounds.size()) + " estimates)";
+           (plan->reached ? "" : ", target not reached") + ", " + "estimated " +
+           std::to_string(plan->rounds.size()) + " times)";
   } else {
     session = RunSearchPattern(run->pattern, cell->get());
   }

@@ -140,7 +140,7 @@ StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOption
   // needs crossings at 3 places not on one line at each (a plane of
   // crossing centres per beam): two depths on one side, one between them on
   // the other. A third orientation, tilted across the second and crossing
-  // twice, makes the flange's rotations turn about two axes (the joint
+  // once, makes the flange's rotations turn about two axes (the joint
   // estimate's observability). Each is turned about the shank too, so that
   // the offset is seen from several sides.
   const double azimuth = SeedTiltAzimuthDeg(cell.sensor);

@@ -93,7 +93,7 @@ CalibrationParameters NominalParameters(const Scenario& cell);
 
 // The seed: what the classic start (EstimateFixedBeamClassic) and the joint
 // estimate need. Three shank orientations, the first two crossing the
-// beams at three places not on one line each, the third twice (all both
+// beams at three places not on one line each, the third once (all both
 // ways when the latency is estimated), and last one tip pass.
 StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOptions& options,
                                                        const Scenario& cell);

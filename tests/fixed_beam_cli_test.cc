@@ -58,5 +58,37 @@ TEST_F(FixedBeamCliTest, RefusesTheActuatedSensorsFlags) {
       2);
 }
 
+// The planner's passes: fewer than the standard pattern's 36, noise-free
+// (--jitter-ms=0), so the estimate of what it wrote is the cell exactly,
+// and it reports the precision it reached.
+TEST_F(FixedBeamCliTest, MinimalPlanWritesFewerPassesThatDetermineTheCell) {
+  const std::string session = dir_ + "/plan.json", result = dir_ + "/result.json";
+  const CommandOutput simulate = RunBeamcal(
+      "simulate --device=fixed-beam --scenario=random --seed=3 --plan=minimal --target-mm=0.02 "
+      "--jitter-ms=0 --out=" +
+      session);
+  ASSERT_EQ(simulate.exit_code, 0) << simulate.err;
+  EXPECT_NE(simulate.out.find("minimal plan (target p95 0.020 mm, predicted 0.0"),
+            std::string::npos)
+      << simulate.out;
+  const StatusOr<Session> s = ReadSessionFile(session);
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_GT(s->observations.size(), 8u);  // More than the seed at 0.02 mm.
+  EXPECT_LT(s->observations.size(), 36u);
+  const CommandOutput estimate = RunBeamcal("estimate --session=" + session + " --out=" + result);
+  ASSERT_EQ(estimate.exit_code, 0) << estimate.err;
+  const StatusOr<CalibrationResult> r = ReadResultFile(result);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_TRUE(s->truth.has_value() && s->truth->Tool("pin"));
+  EXPECT_LT((r->tools[0].offset - *s->truth->Tool("pin")).norm(), 1e-6);
+  // The planner's flags without it, and an unknown plan: exit 2.
+  EXPECT_EQ(RunBeamcal("simulate --device=fixed-beam --target-mm=0.02 --out=" + dir_ + "/x.json")
+                .exit_code,
+            2);
+  EXPECT_EQ(
+      RunBeamcal("simulate --device=fixed-beam --plan=check --out=" + dir_ + "/x.json").exit_code,
+      2);
+}
+
 }  // namespace
 }  // namespace beamcal

@@ -189,7 +189,7 @@ TEST(FixedBeamPlanTest, BadOptionsAreRefusedByName) {
   EXPECT_EQ(plan.status().code(), StatusCode::kInvalidInput);
   EXPECT_NE(plan.status().message().find("target_mm"), std::string::npos);
   FixedBeamPlanOptions few;
-  few.max_passes = 2;  // The seed alone has 9.
+  few.max_passes = 2;  // The seed alone has 8.
   std::mt19937_64 rng(6);
   const Scenario s = Fork();
   std::unique_ptr<FixedBeamCell> cell = QuietCell(s, &rng);
