@@ -13,6 +13,7 @@
 #include "core/option_check.h"
 #include "estimator/fixed_beam_classic.h"
 #include "estimator/joint_estimator.h"
+#include "estimator/observability.h"
 #include "motions/planning_model.h"
 
 namespace beamcal {
@@ -29,6 +30,36 @@ constexpr double kMinScaledEigenvalue = 1e-10;
 
 // The greedy choice's ridge, relative to each coordinate's information.
 constexpr double kRidge = 1e-8;
+
+// The joint estimate's observability analysis calls a direction
+// undetermined when the whitened Jacobian's singular value along it, in
+// the physical metric, is below this part of the largest
+// (ObservabilityOptions::null_tolerance): the planner holds its passes to
+// the same, as eigenvalues of the information (its square).
+const double kNullTolerance = ObservabilityOptions().null_tolerance;
+
+// The metric of the analysis (ParameterLayout::TangentToMetric) for the
+// planner's unknowns: rotations at kLeverArmMm, the latency at the passes'
+// speed (what one ms moves an edge, mm).
+Eigen::VectorXd PlannerMetric(const FixedBeamPlanOptions& options, int n) {
+  ParameterLayout layout;
+  layout.num_offsets = 1;
+  layout.latency = n > kToolRow + 3;
+  layout.latency_mm_per_ms = options.speed_mm_s * 1e-3;
+  return layout.TangentToMetric();
+}
+
+// The smallest eigenvalue of `information` in `metric`, and its ratio to
+// the largest.
+double SmallestInMetric(const Eigen::MatrixXd& information, const Eigen::VectorXd& metric,
+                        double* ratio = nullptr) {
+  const Eigen::VectorXd inverse = metric.cwiseInverse();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(
+      inverse.asDiagonal() * information * inverse.asDiagonal(), Eigen::EigenvaluesOnly);
+  const Eigen::VectorXd values = eigen.eigenvalues();
+  if (ratio) *ratio = values.maxCoeff() > 0.0 ? values.minCoeff() / values.maxCoeff() : 0.0;
+  return values.minCoeff();
+}
 
 // A shank direction in {S}: tilted by tilt_deg from z towards azimuth_deg.
 Eigen::Vector3d ShankAt(double tilt_deg, double azimuth_deg) {
@@ -161,8 +192,9 @@ StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOption
       pattern.span_mm = options.grid.span_mm;
       pattern.speeds_mm_s = {options.speed_mm_s};
       // One-way crossings leave the latency along with the sensor's
-      // position along the pass direction.
-      pattern.two_way = options.estimate_latency;
+      // position along the pass direction: the first orientation's cross
+      // back too.
+      pattern.two_way = options.estimate_latency && i == 0;
       pattern.tip_travel_mm = 0.0;
       StatusOr<std::vector<PlannedPass>> passes = PassesAt(pattern, cell);
       if (!passes.ok()) return passes.status();
@@ -301,10 +333,15 @@ StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<Planned
   return information;
 }
 
-FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information) {
+FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information, const Eigen::VectorXd& metric) {
   FixedBeamPrecision out;
   const int n = static_cast<int>(information.rows());
   if (n < kToolRow + 3) return out;
+  if (metric.size() == n) {
+    double ratio = 0.0;
+    SmallestInMetric(information, metric, &ratio);
+    if (!(ratio > kNullTolerance * kNullTolerance)) return out;
+  }
   const Eigen::VectorXd diagonal = information.diagonal();
   if (!(diagonal.minCoeff() > 0.0) || !information.allFinite()) return out;
   // Jacobi scaling makes the test scale-free (radians, mm and ms alike).
@@ -340,13 +377,20 @@ double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
 std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
                               const std::vector<PlannedPass>& candidates,
                               const std::vector<Eigen::MatrixXd>& candidate_information,
-                              Eigen::MatrixXd information, const PlannedPass* last, int max_new) {
+                              Eigen::MatrixXd information, const PlannedPass* last, int max_new,
+                              int min_new) {
   std::vector<int> chosen;
   Eigen::Vector3d last_end = last ? last->to.translation : Eigen::Vector3d::Zero();
   const double aim = options.aim_fraction * options.target_mm;
+  const Eigen::VectorXd metric = PlannerMetric(options, static_cast<int>(information.rows()));
   while (static_cast<int>(chosen.size()) < max_new) {
-    const FixedBeamPrecision now = PrecisionOf(information);
-    if (now.determined && now.tool_p95_mm <= aim) break;
+    const FixedBeamPrecision now = PrecisionOf(information, metric);
+    if (now.determined && now.tool_p95_mm <= aim && static_cast<int>(chosen.size()) >= min_new)
+      break;
+    // Undetermined as the estimate's analysis sees it: the pass that most
+    // raises the smallest eigenvalue (E-optimal) per second; else the one
+    // that most lowers the tool's variance.
+    const double smallest = now.determined ? 0.0 : SmallestInMetric(information, metric);
     // A ridge of 1e-8 of each coordinate's information keeps undetermined
     // directions finite (and large): a pass that determines one gains most.
     const Eigen::MatrixXd ridged =
@@ -356,7 +400,10 @@ std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
     double best_score = 0.0;
     for (size_t c = 0; c < candidates.size(); ++c) {
       if (candidate_information[c].isZero(0.0)) continue;  // Meets no beam.
-      const double gain = before - ToolTrace(ridged + candidate_information[c]);
+      const double gain =
+          now.determined
+              ? before - ToolTrace(ridged + candidate_information[c])
+              : SmallestInMetric(information + candidate_information[c], metric) - smallest;
       const double cost =
           options.per_second
               ? PassSeconds(candidates[c], last || !chosen.empty() ? &last_end : nullptr,
@@ -393,6 +440,7 @@ StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options,
   plan.seed_passes = static_cast<int>(seed->size());
   Eigen::MatrixXd information = seed_information->front();
   for (size_t i = 1; i < seed_information->size(); ++i) information += (*seed_information)[i];
+  const Eigen::VectorXd metric = PlannerMetric(options, static_cast<int>(information.rows()));
   if (!PrecisionOf(information).determined)
     return Status::Unobservable("the fixed-beam seed passes do not determine every unknown here");
   const std::vector<int> chosen =
@@ -402,7 +450,7 @@ StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options,
     plan.passes.push_back((*candidates)[c]);
     information += (*candidate_information)[c];
   }
-  plan.predicted = PrecisionOf(information);
+  plan.predicted = PrecisionOf(information, metric);
   plan.predicted_cycle_time_s = PredictedCycleSeconds(plan.passes, options.timing);
   plan.reaches_target = plan.predicted.determined &&
                         plan.predicted.tool_p95_mm <= options.aim_fraction * options.target_mm;
@@ -506,14 +554,17 @@ StatusOr<std::vector<PlannedPass>> ReplanAt(const FixedBeamPlanOptions& options,
     *information = WithoutNullSpace(*information, estimate.null_space, metric);
   if (information->rows() != (*candidate_information)[0].rows())
     return Status::Failed("the session's unknowns differ from the planner's");
+  // The estimate fell short of the target: at least one more pass, even
+  // where the information at the estimate predicts enough.
   const std::vector<int> chosen =
-      GreedyPasses(options, *candidates, *candidate_information, *information, &last, max_new);
+      GreedyPasses(options, *candidates, *candidate_information, *information, &last, max_new, 1);
   std::vector<PlannedPass> next;
   for (int c : chosen) {
     next.push_back((*candidates)[c]);
     *information += (*candidate_information)[c];
   }
-  const FixedBeamPrecision predicted = PrecisionOf(*information);
+  const FixedBeamPrecision predicted =
+      PrecisionOf(*information, PlannerMetric(options, static_cast<int>(information->rows())));
   *planned_p95_mm = predicted.determined ? predicted.tool_p95_mm : 0.0;
   return next;
 }

@@ -49,8 +49,9 @@ struct FixedBeamPlanOptions {
   // predicts at most target_mm. > 0, (0, 1].
   double target_mm = 0.05;
   double aim_fraction = 0.85;
-  // Plan for (and estimate) the latency of the latched edges: the seed
-  // crosses both ways so that it is determined from the start.
+  // Plan for (and estimate) the latency of the latched edges: the seed's
+  // first orientation crosses both ways so that it is determined from the
+  // start.
   bool estimate_latency = false;
   // At most this many passes in all (the standard pattern has 36). >= the
   // seed's.
@@ -93,8 +94,8 @@ CalibrationParameters NominalParameters(const Scenario& cell);
 
 // The seed: what the classic start (EstimateFixedBeamClassic) and the joint
 // estimate need. Three shank orientations, the first two crossing the
-// beams at three places not on one line each, the third once (all both
-// ways when the latency is estimated), and last one tip pass.
+// beams at three places not on one line each, the third once (the first
+// both ways when the latency is estimated), and last one tip pass.
 StatusOr<std::vector<PlannedPass>> FixedBeamSeedPasses(const FixedBeamPlanOptions& options,
                                                        const Scenario& cell);
 
@@ -122,21 +123,26 @@ StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
                                              const CalibrationParameters& at, bool estimate_latency,
                                              Eigen::VectorXd* metric = nullptr);
 
-// The precision the information predicts (not determined where it is
-// singular in the metric of the observability analysis).
-FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information);
+// The precision the information predicts: not determined where it is
+// singular (Jacobi-scaled) or, given the analysis' `metric`
+// (ParameterLayout::TangentToMetric), where the joint estimate's
+// observability analysis would call a direction undetermined.
+FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information,
+                               const Eigen::VectorXd& metric = Eigen::VectorXd());
 
 // The cycle time the cell's accounting gives `passes` run in order, s.
 double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
                              const FixedBeamCellOptions& timing);
 
 // Greedy: starting from `information` after passes ending at
-// `last` (nullptr: none yet), adds candidates until the aim or `max_new`
-// passes. Returns the indices of the chosen candidates in order.
+// `last` (nullptr: none yet), adds candidates until the aim (and at least
+// `min_new`) or `max_new` passes. Returns the indices of the chosen
+// candidates in order.
 std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
                               const std::vector<PlannedPass>& candidates,
                               const std::vector<Eigen::MatrixXd>& candidate_information,
-                              Eigen::MatrixXd information, const PlannedPass* last, int max_new);
+                              Eigen::MatrixXd information, const PlannedPass* last, int max_new,
+                              int min_new = 0);
 
 // The offline plan at the nominal cell: the seed and the greedy choice.
 StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options, const Scenario& nominal);

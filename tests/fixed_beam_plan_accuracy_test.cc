@@ -123,9 +123,83 @@ TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStanda
             << ", " << Mean(plan.cycle_s) << "/" << Max(plan.cycle_s) << " s; failed " << failed
             << ", target not reached " << unreached << "\n";
   EXPECT_EQ(failed, 0);
-  // The joint estimate's geometric observability analysis calls a sensor
-  // rotation undetermined on a few 3-beam forks at 60 deg that J^T J
-  // determines (2 of the 200; docs/PLANNER.md): at most 1%.
+  // A run that ends at max_passes short of the target (the estimate's
+  // analysis still calling a direction undetermined, 1 of the 1000 with
+  // this seed): at most 1%.
+  EXPECT_LE(unreached, kCells / 100);
+  EXPECT_LE(P95(plan.error_mm), plan_options.target_mm);
+  EXPECT_LT(Mean(plan.passes), Mean(standard.passes));
+}
+
+// With 3 ms latency at 100 mm/s (0.3 mm along every path, 30 sigma), the
+// latency estimated by both: the plan (its seed's first orientation
+// crossing both ways) still reaches the target with fewer passes. 1000
+// cells (about 7 s), the tolerance as above.
+TEST(FixedBeamPlanAccuracyTest, PlanEstimatesTheLatencyWithFewerPassesThanTheStandardPattern) {
+  constexpr int kCells = 1000;
+  FixedBeamTrialOptions trial;
+  trial.latency_ms = 3.0;
+  FixedBeamPlanOptions plan_options;
+  plan_options.estimate_latency = true;
+  JointEstimatorOptions joint;
+  joint.measurements = MeasurementKind::kEdges;
+  joint.estimate_latency = true;
+  std::mt19937_64 rng(2016);
+  Tally standard, plan;
+  std::vector<double> latency_error;
+  int failed = 0, unreached = 0;
+  for (int i = 0; i < kCells; ++i) {
+    const Scenario cell = RandomFixedBeamCell(trial.SigmaEdgeMm(), &rng);
+    const Eigen::Vector3d& t = cell.tools[0].tcp_in_flange;
+    std::mt19937_64 standard_draws(rng());
+    const StatusOr<TrialSession> search = FixedBeamSearch(cell, trial, &standard_draws);
+    ASSERT_TRUE(search.ok()) << search.status().message();
+    const StatusOr<CalibrationResult> estimate = EstimateJoint(search->session, joint);
+    EXPECT_TRUE(estimate.ok()) << "cell " << i << ": " << estimate.status().message();
+    if (estimate.ok()) {
+      standard.error_mm.push_back((estimate->tools[0].offset - t).norm());
+      standard.passes.push_back(search->robot_poses);
+      standard.cycle_s.push_back(search->cycle_time_s);
+    }
+    std::mt19937_64 plan_draws(rng());
+    const Scenario nominal = NominalOf(cell, &plan_draws);
+    FixedBeamCellOptions cell_options;
+    cell_options.jitter_ms = trial.jitter_ms;
+    cell_options.latency_ms = trial.latency_ms;
+    StatusOr<std::unique_ptr<FixedBeamCell>> unit =
+        FixedBeamCell::Create(cell, cell_options, &plan_draws);
+    ASSERT_TRUE(unit.ok());
+    Session log = cell.SessionSkeleton();
+    log.observations.clear();
+    const StatusOr<FixedBeamPlanRun> run =
+        RunFixedBeamPlan(plan_options, nominal, unit->get(), &log);
+    EXPECT_TRUE(run.ok()) << "cell " << i << ": " << run.status().message();
+    if (!run.ok()) {
+      ++failed;
+      continue;
+    }
+    plan.error_mm.push_back((run->estimate.tcp_in_flange[0] - t).norm());
+    plan.passes.push_back(run->passes);
+    plan.cycle_s.push_back(run->cycle_time_s);
+    latency_error.push_back(std::abs(run->estimate.latency_ms - trial.latency_ms));
+    if (run->reached)
+      plan.predicted_mm.push_back(run->predicted_p95_mm);
+    else
+      ++unreached;
+  }
+  ASSERT_GT(plan.error_mm.size(), 0u);
+  ASSERT_GT(standard.error_mm.size(), 0u);
+  std::cout << "with " << trial.latency_ms << " ms latency estimated, over " << kCells
+            << " random forks:\n"
+            << "  standard pattern: " << P95(standard.error_mm) << " mm, " << Mean(standard.passes)
+            << "/" << Max(standard.passes) << " passes, " << Mean(standard.cycle_s) << "/"
+            << Max(standard.cycle_s) << " s\n"
+            << "  plan: " << P95(plan.error_mm) << " mm achieved, predicted (reached runs) mean "
+            << Mean(plan.predicted_mm) << " max " << Max(plan.predicted_mm) << " mm; "
+            << Mean(plan.passes) << "/" << Max(plan.passes) << " passes, " << Mean(plan.cycle_s)
+            << "/" << Max(plan.cycle_s) << " s; latency error p95 " << P95(latency_error)
+            << " ms; failed " << failed << ", target not reached " << unreached << "\n";
+  EXPECT_EQ(failed, 0);
   EXPECT_LE(unreached, kCells / 100);
   EXPECT_LE(P95(plan.error_mm), plan_options.target_mm);
   EXPECT_LT(Mean(plan.passes), Mean(standard.passes));
