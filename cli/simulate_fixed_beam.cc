@@ -14,6 +14,7 @@
 #include "core/text.h"
 #include "gflags/gflags.h"
 #include "motions/fixed_beam_plan.h"
+#include "motions/fixed_beam_run.h"
 #include "sim/fixed_beam_cell.h"
 
 namespace beamcal::cli {

@@ -14,11 +14,9 @@
 #define BEAMCAL_MOTIONS_FIXED_BEAM_PLAN_H_
 
 #include <Eigen/Core>
-#include <functional>
 #include <string>
 #include <vector>
 
-#include "core/cell.h"
 #include "core/session.h"
 #include "core/status.h"
 #include "estimator/calibration_problem.h"
@@ -130,6 +128,12 @@ StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
 FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information,
                                const Eigen::VectorXd& metric = Eigen::VectorXd());
 
+// The metric of the joint estimate's observability analysis
+// (ParameterLayout::TangentToMetric) for the planner's n unknowns (9, or 10
+// with the latency): rotations at kLeverArmMm, the latency at the passes'
+// speed (what one ms moves an edge, mm).
+Eigen::VectorXd PlannerMetric(const FixedBeamPlanOptions& options, int n);
+
 // The cycle time the cell's accounting gives `passes` run in order, s.
 double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
                              const FixedBeamCellOptions& timing);
@@ -146,40 +150,6 @@ std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
 
 // The offline plan at the nominal cell: the seed and the greedy choice.
 StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options, const Scenario& nominal);
-
-// One estimate of the adaptive run.
-struct FixedBeamRound {
-  int passes = 0;                 // Run so far.
-  double predicted_p95_mm = 0.0;  // Of the estimate's own covariance.
-  double planned_p95_mm = 0.0;    // What the passes planned after it predict (0: none).
-  int planned_passes = 0;
-};
-
-struct FixedBeamPlanRun {
-  CalibrationParameters estimate;
-  Eigen::MatrixXd covariance;  // Of the final joint estimate, mm and rad (JointEstimate).
-  std::vector<std::string> labels;
-  // Its own covariance's; infinite while the passes leave an unknown
-  // undetermined (then not reached).
-  double predicted_p95_mm = 0.0;
-  bool reached = false;  // predicted_p95_mm <= target_mm.
-  int passes = 0;
-  double cycle_time_s = 0.0;  // The cell's elapsed time over the run.
-  std::vector<FixedBeamRound> rounds;
-};
-
-// The adaptive procedure on a cell whose truth is unknown: the seed at the
-// nominal values of `nominal` (sensor, tool, its pose and offset), the joint
-// estimate, the rest planned at the estimate; repeated until the estimate's
-// own covariance predicts p95 <= target_mm or max_passes. `log` holds the
-// session header (sensor, tools including `nominal`'s first, by name) and
-// receives one observation per pass that met a beam (RunPasses);
-// `after_pass` (may be empty) is called after every pass, a non-OK status
-// stops the run. Fails when an estimate fails (the session so far stays in
-// `log`).
-StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
-    const FixedBeamPlanOptions& options, const Scenario& nominal, PassCell* cell, Session* log,
-    const std::function<Status(const Session&)>& after_pass = {});
 
 }  // namespace beamcal
 

@@ -17,6 +17,7 @@
 #include "bench/fixed_beam_trial.h"
 #include "estimator/joint_estimator.h"
 #include "motions/fixed_beam_plan.h"
+#include "motions/fixed_beam_run.h"
 #include "sim/fixed_beam_cell.h"
 
 namespace beamcal {

@@ -11,6 +11,7 @@
 #include <random>
 
 #include "estimator/covariance.h"
+#include "motions/fixed_beam_run.h"
 #include "sim/fixed_beam_cell.h"
 #include "sim/scenario.h"
 
