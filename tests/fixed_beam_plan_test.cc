@@ -68,6 +68,40 @@ TEST(FixedBeamPlanTest, APassThatMeetsNoBeamAddsNothing) {
   EXPECT_EQ((*information)[1].rows(), 9);
 }
 
+// A tool 5 mm off its nominal offset across the shank: the nominal tip pass
+// runs the shank beside the fork's crossing and meets no beam; re-aimed
+// from the seed's crossings it starts with both beams blocked and ends
+// with both clear.
+TEST(FixedBeamPlanTest, TipPassIsReaimedAtTheCrossingsLine) {
+  const Scenario truth = Fork();
+  Scenario nominal = truth;
+  nominal.tools[0].tcp_in_flange += Eigen::Vector3d(5.0, 0.0, 0.0);
+  StatusOr<std::vector<PlannedPass>> seed = FixedBeamSeedPasses(FixedBeamPlanOptions(), nominal);
+  ASSERT_TRUE(seed.ok()) << seed.status().message();
+  ASSERT_EQ(seed->back().stage, "tip");
+  std::mt19937_64 rng(7);
+  std::unique_ptr<FixedBeamCell> cell = QuietCell(truth, &rng);
+  Session log = EmptyLog(truth);
+  ASSERT_TRUE(
+      RunPasses(std::vector<PlannedPass>(seed->begin(), seed->end() - 1), "pin", cell.get(), &log)
+          .ok());
+  StatusOr<std::vector<Edge>> nominal_tip =
+      cell->Pass(seed->back().from, seed->back().to, seed->back().speed_mm_s);
+  ASSERT_TRUE(nominal_tip.ok());
+  EXPECT_TRUE(nominal_tip->empty());  // The shank passed beside both beams.
+  const PlannedPass aimed = AimTipPass(log, seed->back());
+  StatusOr<std::vector<Edge>> edges = cell->Pass(aimed.from, aimed.to, aimed.speed_mm_s);
+  ASSERT_TRUE(edges.ok());
+  ASSERT_EQ(edges->size(), 2u);
+  EXPECT_FALSE((*edges)[0].blocked);
+  EXPECT_FALSE((*edges)[1].blocked);
+  EXPECT_NE((*edges)[0].beam, (*edges)[1].beam);
+  // Same orientation and length as planned.
+  EXPECT_LT(RotationErrorDeg(aimed.from.rotation, seed->back().from.rotation), 1e-12);
+  EXPECT_NEAR((aimed.to.translation - aimed.from.translation).norm(),
+              (seed->back().to.translation - seed->back().from.translation).norm(), 1e-9);
+}
+
 // Two passes of 50 mm at 100 mm/s with 0.2 s settle each, and the approach
 // between them at 250 mm/s: 2 (0.2 + 0.5) s + d / 250.
 TEST(FixedBeamPlanTest, CycleTimeIsTheCellsAccounting) {
