@@ -1,7 +1,9 @@
 // The fixed-beam planner (issue 15, "Planner"): the shortest sequence of
 // straight passes through a fixed fork (sim/fixed_beam_cell.h, the driver's
 // `pass` request) that determines the sensor frame, the TCP and, if asked,
-// the latency to a target precision, with the precision it predicts.
+// the latency, with the TCP to a target precision (p95 of |dt|), and the
+// precision it predicts for all of them. The sensor frame has no target of
+// its own: it comes out as the tool's passes leave it.
 //
 // Each candidate pass is simulated noise-free through a FixedBeamCell of the
 // cell as far as it is known (nominal values, later the estimate); its
