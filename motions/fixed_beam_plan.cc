@@ -85,14 +85,40 @@ StatusOr<std::vector<PlannedPass>> PassesAt(const SearchPattern& pattern, const 
                              cell.tools.front().tcp_in_flange);
 }
 
-// The tool block of the inverse of `information` (full rank), by LDLT: the
-// greedy choice evaluates it for every candidate.
-double ToolTrace(const Eigen::MatrixXd& information) {
-  const int n = static_cast<int>(information.rows());
-  Eigen::MatrixXd unit = Eigen::MatrixXd::Zero(n, 3);
-  unit.block<3, 3>(kToolRow, 0).setIdentity();
-  const Eigen::MatrixXd columns = information.ldlt().solve(unit);
-  return columns.block<3, 3>(kToolRow, 0).trace();
+// What the greedy choice lowers: the variances of the targets not yet met
+// (the tool offset's trace; the sensor rotation's, full angles; the sensor
+// position's), each over its aim squared, from the inverse of
+// `information` (full rank) by LDLT: it is evaluated for every candidate.
+struct Objective {
+  double tool = 0.0, rotation = 0.0, position = 0.0;  // Weights; 0: met or no target.
+
+  double operator()(const Eigen::MatrixXd& information) const {
+    const int n = static_cast<int>(information.rows());
+    Eigen::MatrixXd unit = Eigen::MatrixXd::Zero(n, kToolRow + 3);
+    unit.topRows(kToolRow + 3).setIdentity();
+    const Eigen::VectorXd variances =
+        information.ldlt().solve(unit).topRows(kToolRow + 3).diagonal();
+    // The rotation tangent is half the angle.
+    return tool * variances.segment<3>(kToolRow).sum() +
+           rotation * 4.0 * variances.segment<3>(ParameterLayout::kRotation).sum() +
+           position * variances.segment<3>(ParameterLayout::kPosition).sum();
+  }
+};
+
+Objective ObjectiveFor(const FixedBeamPlanOptions& options, const FixedBeamPrecision& now) {
+  const double f = options.aim_fraction;
+  const auto weight = [&](double target, double sigma) {
+    return target > 0.0 && sigma > f * target ? 1.0 / (f * f * target * target) : 0.0;
+  };
+  Objective o;
+  o.tool = weight(options.target_mm, now.tool_p95_mm);
+  o.rotation =
+      weight(options.sensor_rotation_sigma_deg * kDegToRad, now.sensor_rotation_sigma.maxCoeff());
+  o.position = weight(options.sensor_position_sigma_mm, now.sensor_position_sigma.maxCoeff());
+  // Every target met (a pass asked for all the same): the tool's.
+  if (o.tool == 0.0 && o.rotation == 0.0 && o.position == 0.0)
+    o.tool = 1.0 / (options.target_mm * options.target_mm);
+  return o;
 }
 
 // Seconds the cell spends on `pass` after one that ended at `last_end`
@@ -123,6 +149,8 @@ Status FixedBeamPlanOptions::Check() const {
                  .Greater("aim_fraction", aim_fraction, 0.0)
                  .AtMost("aim_fraction", aim_fraction, 1.0)
                  .Greater("speed_mm_s", speed_mm_s, 0.0)
+                 .AtLeast("sensor_rotation_sigma_deg", sensor_rotation_sigma_deg, 0.0)
+                 .AtLeast("sensor_position_sigma_mm", sensor_position_sigma_mm, 0.0)
                  .Greater("grid.span_mm", grid.span_mm, 0.0)
                  .AtLeast("grid.tip_travel_mm", grid.tip_travel_mm, 0.0);
   if (!s.ok()) return s;
@@ -345,6 +373,17 @@ FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information, const Eigen::
   return out;
 }
 
+bool MeetsTargets(const FixedBeamPlanOptions& options, const FixedBeamPrecision& precision,
+                  double fraction) {
+  const auto meets = [&](double target, double value) {
+    return target <= 0.0 || value <= fraction * target;
+  };
+  return precision.determined && meets(options.target_mm, precision.tool_p95_mm) &&
+         meets(options.sensor_rotation_sigma_deg * kDegToRad,
+               precision.sensor_rotation_sigma.maxCoeff()) &&
+         meets(options.sensor_position_sigma_mm, precision.sensor_position_sigma.maxCoeff());
+}
+
 double PredictedCycleSeconds(const std::vector<PlannedPass>& passes,
                              const FixedBeamCellOptions& timing) {
   double s = 0.0;
@@ -360,11 +399,11 @@ std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
                               int min_new) {
   std::vector<int> chosen;
   Eigen::Vector3d last_end = last ? last->to.translation : Eigen::Vector3d::Zero();
-  const double aim = options.aim_fraction * options.target_mm;
   const Eigen::VectorXd metric = PlannerMetric(options, static_cast<int>(information.rows()));
   while (static_cast<int>(chosen.size()) < max_new) {
     const FixedBeamPrecision now = PrecisionOf(information, metric);
-    if (now.determined && now.tool_p95_mm <= aim && static_cast<int>(chosen.size()) >= min_new)
+    if (now.determined && MeetsTargets(options, now, options.aim_fraction) &&
+        static_cast<int>(chosen.size()) >= min_new)
       break;
     // Undetermined as the estimate's analysis sees it: the pass that most
     // raises the smallest eigenvalue (E-optimal) per second; else the one
@@ -374,14 +413,15 @@ std::vector<int> GreedyPasses(const FixedBeamPlanOptions& options,
     // directions finite (and large): a pass that determines one gains most.
     const Eigen::MatrixXd ridged =
         information + Eigen::MatrixXd(kRidge * information.diagonal().asDiagonal());
-    const double before = ToolTrace(ridged);
+    const Objective objective = ObjectiveFor(options, now);
+    const double before = objective(ridged);
     int best = -1;
     double best_score = 0.0;
     for (size_t c = 0; c < candidates.size(); ++c) {
       if (candidate_information[c].isZero(0.0)) continue;  // Meets no beam.
       const double gain =
           now.determined
-              ? before - ToolTrace(ridged + candidate_information[c])
+              ? before - objective(ridged + candidate_information[c])
               : SmallestInMetric(information + candidate_information[c], metric) - smallest;
       const double cost =
           options.per_second
@@ -431,8 +471,8 @@ StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options,
   }
   plan.predicted = PrecisionOf(information, metric);
   plan.predicted_cycle_time_s = PredictedCycleSeconds(plan.passes, options.timing);
-  plan.reaches_target = plan.predicted.determined &&
-                        plan.predicted.tool_p95_mm <= options.aim_fraction * options.target_mm;
+  plan.reaches_target =
+      plan.predicted.determined && MeetsTargets(options, plan.predicted, options.aim_fraction);
   return plan;
 }
 

@@ -49,6 +49,12 @@ struct FixedBeamPlanOptions {
   // predicts at most target_mm. > 0, (0, 1].
   double target_mm = 0.05;
   double aim_fraction = 0.85;
+  // Optional targets for the sensor frame: the largest 1-sigma of its
+  // rotation (full angle about an axis of {B}, deg) and of its position
+  // (per axis of {B}, mm); 0: none. Passes are added until they are met too
+  // (the aim fraction applies alike). >= 0.
+  double sensor_rotation_sigma_deg = 0.0;
+  double sensor_position_sigma_mm = 0.0;
   // Plan for (and estimate) the latency of the latched edges: the seed's
   // first orientation crosses both ways so that it is determined from the
   // start.
@@ -85,7 +91,7 @@ struct FixedBeamPlan {
   int seed_passes = 0;
   FixedBeamPrecision predicted;
   double predicted_cycle_time_s = 0.0;
-  bool reaches_target = false;  // Predicted p95 within aim_fraction * target_mm.
+  bool reaches_target = false;  // Predicted within aim_fraction of the targets (MeetsTargets).
 };
 
 // The unknowns of the planner's cell: the nominal sensor pose and tool
@@ -129,6 +135,11 @@ StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
 // observability analysis would call a direction undetermined.
 FixedBeamPrecision PrecisionOf(const Eigen::MatrixXd& information,
                                const Eigen::VectorXd& metric = Eigen::VectorXd());
+
+// Whether `precision` meets the options' targets scaled by `fraction`
+// (aim_fraction for a plan, 1 for an estimate).
+bool MeetsTargets(const FixedBeamPlanOptions& options, const FixedBeamPrecision& precision,
+                  double fraction);
 
 // The metric of the joint estimate's observability analysis
 // (ParameterLayout::TangentToMetric) for the planner's n unknowns (9, or 10

@@ -37,6 +37,8 @@ struct RoundEstimate {
   double p95_mm = 0.0;
   // The undetermined directions (Observability::null_space).
   Eigen::MatrixXd null_space;
+  // Its own prediction (not determined: partial).
+  FixedBeamPrecision precision;
 };
 
 // `information` without what it tells along `null_space` (columns
@@ -100,6 +102,14 @@ StatusOr<RoundEstimate> EstimateRound(const FixedBeamPlanOptions& options, const
   out.p95_mm = details.observability.complete()
                    ? NormQuantile95(details.covariance.block<3, 3>(row, row))
                    : INFINITY;
+  // The covariance is in full rotation angles and mm already.
+  out.precision.determined = details.observability.complete();
+  out.precision.tool_p95_mm = out.p95_mm;
+  out.precision.tool_covariance = details.covariance.block<3, 3>(row, row);
+  for (int i = 0; i < 3; ++i) {
+    out.precision.sensor_rotation_sigma(i) = std::sqrt(details.covariance(i, i));
+    out.precision.sensor_position_sigma(i) = std::sqrt(details.covariance(3 + i, 3 + i));
+  }
   return out;
 }
 
@@ -178,7 +188,9 @@ StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
     out.covariance = estimate->covariance;
     out.labels = estimate->labels;
     out.predicted_p95_mm = estimate->p95_mm;
-    if (estimate->p95_mm <= options.target_mm || run >= options.max_passes) {
+    out.precision = estimate->precision;
+    out.reached = MeetsTargets(options, estimate->precision, 1.0);
+    if (out.reached || run >= options.max_passes) {
       out.rounds.push_back(round);
       break;
     }
@@ -193,7 +205,6 @@ StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
     run += static_cast<int>(next->size());
     last = next->back();
   }
-  out.reached = out.predicted_p95_mm <= options.target_mm;
   out.passes = run;
   out.cycle_time_s = cell->ElapsedSeconds() - start_s;
   return out;

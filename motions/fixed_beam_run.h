@@ -34,7 +34,10 @@ struct FixedBeamPlanRun {
   // Its own covariance's; infinite while the passes leave an unknown
   // undetermined (then not reached).
   double predicted_p95_mm = 0.0;
-  bool reached = false;  // predicted_p95_mm <= target_mm.
+  // Its own covariance's tool p95 and sensor sigmas (determined false:
+  // partial).
+  FixedBeamPrecision precision;
+  bool reached = false;  // `precision` meets the targets (MeetsTargets at 1).
   int passes = 0;
   double cycle_time_s = 0.0;  // The cell's elapsed time over the run.
   std::vector<FixedBeamRound> rounds;

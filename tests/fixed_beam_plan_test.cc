@@ -202,6 +202,34 @@ TEST(FixedBeamPlanTest, NoiseFreeRunRecoversTheLatencyWhenEstimated) {
   EXPECT_LT((run->estimate.tcp_in_flange[0] - truth.tools[0].tcp_in_flange).norm(), 1e-6);
 }
 
+// The seed leaves the sensor's tilt at about 0.12 deg 1-sigma on this fork
+// (docs/PLANNER.md); a sensor target of 0.05 deg has the plan add passes
+// until it predicts it, and the adaptive run stop only when its estimate
+// has it too.
+TEST(FixedBeamPlanTest, SensorTargetsAddPassesUntilMet) {
+  const Scenario s = Fork();
+  FixedBeamPlanOptions options;
+  const StatusOr<FixedBeamPlan> tool_only = PlanFixedBeam(options, s);
+  options.sensor_rotation_sigma_deg = 0.05;
+  options.sensor_position_sigma_mm = 0.005;
+  const StatusOr<FixedBeamPlan> plan = PlanFixedBeam(options, s);
+  ASSERT_TRUE(tool_only.ok() && plan.ok());
+  EXPECT_GT(tool_only->predicted.sensor_rotation_sigma.maxCoeff(), 0.05 * kDegToRad);
+  EXPECT_TRUE(plan->reaches_target);
+  EXPECT_LE(plan->predicted.sensor_rotation_sigma.maxCoeff(), 0.85 * 0.05 * kDegToRad);
+  EXPECT_LE(plan->predicted.sensor_position_sigma.maxCoeff(), 0.85 * 0.005);
+  EXPECT_GT(plan->passes.size(), tool_only->passes.size());
+  std::mt19937_64 rng(8);
+  std::unique_ptr<FixedBeamCell> cell = QuietCell(s, &rng);
+  Session log = EmptyLog(s);
+  const StatusOr<FixedBeamPlanRun> run = RunFixedBeamPlan(options, Nominal(s), cell.get(), &log);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  EXPECT_TRUE(run->reached);
+  EXPECT_LE(run->precision.sensor_rotation_sigma.maxCoeff(), 0.05 * kDegToRad);
+  EXPECT_LE(run->precision.sensor_position_sigma.maxCoeff(), 0.005);
+  EXPECT_LT((run->estimate.tcp_in_flange[0] - s.tools[0].tcp_in_flange).norm(), 1e-6);
+}
+
 TEST(FixedBeamPlanTest, AStopFromTheCallbackEndsTheRunWithTheLogWhole) {
   const Scenario truth = Fork();
   std::mt19937_64 rng(5);
