@@ -244,6 +244,36 @@ TEST(FixedBeamPlanTest, AStopFromTheCallbackEndsTheRunWithTheLogWhole) {
   EXPECT_EQ(log.observations.size(), 3u);
 }
 
+// A cell that faults on its 10th pass (after the seed, in the planned
+// passes): the run fails with the cell's error, and the log holds the
+// passes before it.
+class FaultyCell : public PassCell {
+ public:
+  explicit FaultyCell(FixedBeamCell* cell) : cell_(cell) {}
+  StatusOr<std::vector<Edge>> Pass(const Pose& from, const Pose& to, double speed_mm_s) override {
+    if (++passes_ == 10) return Status::Failed("pass 10: the controller did not answer");
+    return cell_->Pass(from, to, speed_mm_s);
+  }
+  double ElapsedSeconds() const override { return cell_->ElapsedSeconds(); }
+
+ private:
+  FixedBeamCell* cell_;
+  int passes_ = 0;
+};
+
+TEST(FixedBeamPlanTest, ACellFaultEndsTheRunWithTheLogWhole) {
+  const Scenario s = Fork();
+  std::mt19937_64 rng(9);
+  std::unique_ptr<FixedBeamCell> inner = QuietCell(s, &rng);
+  FaultyCell cell(inner.get());
+  Session log = EmptyLog(s);
+  const StatusOr<FixedBeamPlanRun> run = RunFixedBeamPlan(Tight(), s, &cell, &log);
+  ASSERT_FALSE(run.ok());
+  EXPECT_EQ(run.status().message(), "pass 10: the controller did not answer");
+  ASSERT_EQ(log.observations.size(), 9u);
+  EXPECT_EQ(log.observations.back().id, "p8");
+}
+
 TEST(FixedBeamPlanTest, BadOptionsAreRefusedByName) {
   FixedBeamPlanOptions options;
   options.target_mm = 0.0;
