@@ -3,6 +3,7 @@
 #include <memory>
 #include <utility>
 
+#include "motions/fixed_beam_run.h"
 #include "sim/fixed_beam_cell.h"
 
 namespace beamcal {
@@ -40,6 +41,48 @@ StatusOr<TrialSession> SimulateFixedBeamTrial(const FixedBeamTrialOptions& optio
   std::mt19937_64 rng(seed);
   const Scenario cell = RandomFixedBeamCell(options.SigmaEdgeMm(), &rng);
   return FixedBeamSearch(cell, options, &rng);
+}
+
+Scenario PerturbedNominal(const Scenario& truth, std::mt19937_64* rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Scenario nominal = truth;
+  const Eigen::Vector3d axis = Eigen::Vector3d(u(*rng), u(*rng), u(*rng)).normalized();
+  nominal.base_from_sensor.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(u(*rng) * kDegToRad, axis)) *
+      nominal.base_from_sensor.rotation;
+  nominal.base_from_sensor.translation += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  nominal.tools[0].tcp_in_flange += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  return nominal;
+}
+
+StatusOr<TrialSession> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
+                                        std::mt19937_64* rng) {
+  const Scenario nominal = PerturbedNominal(cell, rng);
+  FixedBeamCellOptions cell_options;
+  cell_options.latency_ms = options.latency_ms;
+  cell_options.jitter_ms = options.jitter_ms;
+  StatusOr<std::unique_ptr<FixedBeamCell>> unit = FixedBeamCell::Create(cell, cell_options, rng);
+  if (!unit.ok()) return unit.status();
+  FixedBeamPlanOptions plan;
+  plan.speed_mm_s = options.speed_mm_s;
+  plan.estimate_latency = options.latency_ms > 0.0;
+  TrialSession trial;
+  trial.session = cell.SessionSkeleton();
+  trial.session.observations.clear();
+  const StatusOr<FixedBeamPlanRun> run =
+      RunFixedBeamPlan(plan, nominal, unit->get(), &trial.session);
+  if (!run.ok()) return run.status();
+  trial.robot_poses = run->passes;
+  trial.cycle_time_s = run->cycle_time_s;
+  trial.latency_ms = options.latency_ms;
+  return trial;
+}
+
+StatusOr<TrialSession> SimulateFixedBeamPlanTrial(const FixedBeamTrialOptions& options,
+                                                  uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const Scenario cell = RandomFixedBeamCell(options.SigmaEdgeMm(), &rng);
+  return FixedBeamPlanned(cell, options, &rng);
 }
 
 }  // namespace beamcal

@@ -1,6 +1,6 @@
 // Trials of a simulated fixed-beam unit for the bench and the accuracy
 // tests: a random fork cell and the standard search pattern on it
-// (sim/fixed_beam_cell.h).
+// (sim/fixed_beam_cell.h), or the fixed-beam planner's run.
 #ifndef BEAMCAL_BENCH_FIXED_BEAM_TRIAL_H_
 #define BEAMCAL_BENCH_FIXED_BEAM_TRIAL_H_
 
@@ -38,6 +38,22 @@ StatusOr<TrialSession> FixedBeamSearch(const Scenario& cell, const FixedBeamTria
 
 // One trial from its seed: RandomFixedBeamCell, then FixedBeamSearch.
 StatusOr<TrialSession> SimulateFixedBeamTrial(const FixedBeamTrialOptions& options, uint64_t seed);
+
+// The nominal values a real cell starts from: `truth` with the sensor
+// turned by up to 1 deg about a random axis and moved by up to 2 mm per
+// axis, the tool offset up to 2 mm per axis off.
+Scenario PerturbedNominal(const Scenario& truth, std::mt19937_64* rng);
+
+// The fixed-beam planner's adaptive run (motions/fixed_beam_run.h, its
+// default target) on `cell` from PerturbedNominal values, with the
+// options' noise and latency (estimated by the plan where it is above 0):
+// the session, its passes as robot poses, its cycle time, the latency.
+StatusOr<TrialSession> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
+                                        std::mt19937_64* rng);
+
+// One trial from its seed: RandomFixedBeamCell, then FixedBeamPlanned.
+StatusOr<TrialSession> SimulateFixedBeamPlanTrial(const FixedBeamTrialOptions& options,
+                                                  uint64_t seed);
 
 }  // namespace beamcal
 

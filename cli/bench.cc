@@ -74,12 +74,35 @@ BenchScenario FixedBeamScenario(const std::string& name, double latency_ms, int 
   return s;
 }
 
+// The fixed-beam planner's trials on the same random forks (its adaptive run
+// from nominal values off the truth, target p95 0.05 mm): the classic
+// method and the joint estimate on the sessions it writes.
+BenchScenario FixedBeamPlanScenario(const std::string& name, int trials) {
+  FixedBeamTrialOptions options;
+  BenchScenario s;
+  s.name = name;
+  s.sigma_edge = options.SigmaEdgeMm();
+  s.trials = trials;
+  s.methods = {Method::kClassic, Method::kJoint};
+  s.keep_algebraic_misfits = true;
+  s.source = [options](uint64_t seed) { return SimulateFixedBeamPlanTrial(options, seed); };
+  return s;
+}
+
 // The names --scenario takes, in the order they run; "all" is every one.
 // "noise" is the noise sweep (two scenarios of the paper's cell), "arc-sweep"
 // the paper's Fig. 12 experiment (circle fits only, no sessions).
-const std::vector<std::string> kBenchNames = {
-    "paper",       "noise",      "arc-sweep",          "random", "random-minimal", "spurious",
-    "robot-noise", "fixed-beam", "fixed-beam-latency", "all"};
+const std::vector<std::string> kBenchNames = {"paper",
+                                              "noise",
+                                              "arc-sweep",
+                                              "random",
+                                              "random-minimal",
+                                              "spurious",
+                                              "robot-noise",
+                                              "fixed-beam",
+                                              "fixed-beam-latency",
+                                              "fixed-beam-minimal",
+                                              "all"};
 
 std::string JoinNames() {
   std::string names;
@@ -133,6 +156,8 @@ std::vector<BenchScenario> Scenarios(const std::set<std::string>& chosen, int n)
   if (chosen.count("fixed-beam")) scenarios.push_back(FixedBeamScenario("fixed-beam", 0.0, n));
   if (chosen.count("fixed-beam-latency"))
     scenarios.push_back(FixedBeamScenario("fixed-beam-latency", 3.0, n));
+  if (chosen.count("fixed-beam-minimal"))
+    scenarios.push_back(FixedBeamPlanScenario("fixed-beam-minimal", n));
   return scenarios;
 }
 

@@ -85,7 +85,8 @@ const std::vector<Command>& Commands() {
          "cell and plan with a robot of 0.02 mm and 0.005 deg repeatability, declared in the "
          "sessions), fixed-beam and fixed-beam-latency (random fixed-beam forks with the search "
          "pattern at 100 mm/s and 0.1 ms jitter, without and with 3 ms latency: the classic "
-         "method against the joint estimate, which estimates the latency); all: every one."},
+         "method against the joint estimate, which estimates the latency), fixed-beam-minimal "
+         "(the same forks with the fixed-beam planner's passes); all: every one."},
         {"out", "Output folder (created)."}}},
       {"export",
        "Writes a result's tool offset as the controller's tool data and the sensor frame H_S^B "

@@ -329,7 +329,7 @@ TEST_F(CliBadInputTest, BadFlagValuesOfEveryCommand) {
       {"bench --threads=-3", "--threads: 0 (all cores) or more"},
       {"bench --scenario=moon",
        "--scenario: \"moon\" is not one of paper, noise, arc-sweep, random, random-minimal, "
-       "spurious, robot-noise, fixed-beam, fixed-beam-latency, all"},
+       "spurious, robot-noise, fixed-beam, fixed-beam-latency, fixed-beam-minimal, all"},
       {"bench --scenario=paper,,noise", "--scenario: \"\" is not one of paper"},
       {"bench --plots=maybe", "bad value \"maybe\" for --plots (bool)"},
   };

@@ -36,20 +36,6 @@ double Mean(const std::vector<double>& v) {
 
 double Max(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
 
-// What a real cell starts from: the sensor up to 2 mm and 1 deg off its
-// truth, the tool up to 2 mm off.
-Scenario NominalOf(const Scenario& truth, std::mt19937_64* rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Scenario nominal = truth;
-  const Eigen::Vector3d axis = Eigen::Vector3d(u(*rng), u(*rng), u(*rng)).normalized();
-  nominal.base_from_sensor.rotation =
-      Eigen::Quaterniond(Eigen::AngleAxisd(u(*rng) * kDegToRad, axis)) *
-      nominal.base_from_sensor.rotation;
-  nominal.base_from_sensor.translation += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
-  nominal.tools[0].tcp_in_flange += 2.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
-  return nominal;
-}
-
 struct Tally {
   std::vector<double> error_mm, passes, cycle_s, predicted_mm;
 };
@@ -86,7 +72,7 @@ TEST(FixedBeamPlanAccuracyTest, PlanReachesTheTargetWithFewerPassesThanTheStanda
     }
 
     std::mt19937_64 plan_draws(rng());
-    const Scenario nominal = NominalOf(cell, &plan_draws);
+    const Scenario nominal = PerturbedNominal(cell, &plan_draws);
     FixedBeamCellOptions cell_options;
     cell_options.jitter_ms = trial.jitter_ms;
     StatusOr<std::unique_ptr<FixedBeamCell>> unit =
@@ -163,7 +149,7 @@ TEST(FixedBeamPlanAccuracyTest, PlanEstimatesTheLatencyWithFewerPassesThanTheSta
       standard.cycle_s.push_back(search->cycle_time_s);
     }
     std::mt19937_64 plan_draws(rng());
-    const Scenario nominal = NominalOf(cell, &plan_draws);
+    const Scenario nominal = PerturbedNominal(cell, &plan_draws);
     FixedBeamCellOptions cell_options;
     cell_options.jitter_ms = trial.jitter_ms;
     cell_options.latency_ms = trial.latency_ms;
