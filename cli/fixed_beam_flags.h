@@ -7,6 +7,7 @@
 
 #include "core/session.h"
 #include "core/status.h"
+#include "motions/fixed_beam_plan.h"
 #include "sim/fixed_beam_cell.h"
 #include "sim/scenario.h"
 
@@ -16,6 +17,8 @@ struct FixedBeamRun {
   ForkGeometry fork;
   FixedBeamCellOptions cell;
   SearchPattern pattern;
+  bool minimal = false;  // --plan=minimal: the planner rather than the standard pattern.
+  FixedBeamPlanOptions plan;
 };
 
 // --scenario, --sigma-edge, --beam-width, --latency-ms, --jitter-ms,
