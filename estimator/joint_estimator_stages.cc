@@ -253,6 +253,26 @@ double StartLatencyMs(const Session& session, const JointEstimatorOptions& optio
   return known_ms + TwoWayLatencyMs(session).value_or(0.0);
 }
 
+// The session's nominal cell (nominal.sensor and each estimated tool's
+// nominal offset, as `beamcal run` logs them), if it has all of it: the
+// start of a fixed-beam session whose crossings the classic method cannot
+// use (a short planned run places some beam at fewer than 3 places per
+// orientation).
+namespace {
+std::optional<CalibrationParameters> NominalStart(const Session& session) {
+  if (!session.nominal || !session.nominal->base_from_sensor) return std::nullopt;
+  CalibrationParameters start = CalibrationParameters::FromSession(session);
+  start.base_from_sensor = *session.nominal->base_from_sensor;
+  for (size_t k = 0; k < session.tools.size(); ++k) {
+    if (session.tools[k].offset) continue;  // A reference tool: held at its offset.
+    const Eigen::Vector3d* t = session.nominal->Tool(session.tools[k].name);
+    if (!t) return std::nullopt;
+    start.tcp_in_flange[k] = *t;
+  }
+  return start;
+}
+}  // namespace
+
 StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
                                                     const Session& with_points,
                                                     const JointEstimatorOptions& options,
@@ -270,7 +290,12 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
     Session at_start_latency = session;
     at_start_latency.sensor.latency_ms = StartLatencyMs(session, options);
     StatusOr<CalibrationResult> classic = EstimateFixedBeamClassic(at_start_latency);
-    if (!classic.ok()) return classic.status();
+    if (!classic.ok()) {
+      const std::optional<CalibrationParameters> nominal = NominalStart(session);
+      if (!nominal) return classic.status();
+      *method = "nominal (the classic method failed: " + classic.status().message() + ")";
+      return *nominal;
+    }
     *method = "classic";
     for (const auto& [key, note] : classic->notes)
       if (key == "sensor_side") *method += " (" + note + ")";

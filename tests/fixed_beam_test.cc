@@ -450,6 +450,40 @@ TEST(FixedBeamClassicTest, NamesWhatTheCrossingsLeaveUndetermined) {
       << r.status().message();
 }
 
+// Two places per orientation (one depth, two offsets) leave the classic
+// method without a plane per beam, so it cannot start the joint estimate;
+// a session that carries its nominal cell (as `beamcal run` logs it, here
+// the truth 0.5 mm per axis and 0.5 deg off: a drawing's offset rounded to
+// whole mm is within 0.5 mm per axis) starts from that instead and
+// recovers the truth exactly, and says so. Without the nominal cell: exit
+// 3 as before. (From 1 mm per axis off, one of these forks, two beams with
+// crossings at one depth, ends in a wrong minimum, which the fit check
+// refuses.)
+TEST(FixedBeamClassicTest, JointStartsFromTheNominalCellWhereTheClassicMethodCannot) {
+  for (const Scenario& cell : ForkCells()) {
+    SCOPED_TRACE(cell.name + " with " + std::to_string(cell.sensor.NumBeams()) + " beams");
+    SearchPattern one_depth;
+    one_depth.depths_mm = {8.0};
+    Session s = SimulatedFork(cell, 0.0, one_depth);
+    ASSERT_EQ(Estimate(s, WithMethod(Method::kClassic)).status().code(), StatusCode::kUnobservable);
+    EXPECT_EQ(Estimate(s, WithMethod(Method::kJoint)).status().code(), StatusCode::kUnobservable);
+    s.nominal = Nominal();
+    const Eigen::Vector3d off(0.5, -0.5, 0.5);
+    s.nominal->base_from_sensor =
+        Pose(cell.base_from_sensor.rotation *
+                 Eigen::Quaterniond(Eigen::AngleAxisd(0.5 * kDegToRad, off.normalized())),
+             cell.base_from_sensor.translation + off);
+    s.nominal->tcp_in_flange = {{cell.tools[0].name, cell.tools[0].tcp_in_flange + off}};
+    const StatusOr<CalibrationResult> r = Estimate(s, WithMethod(Method::kJoint));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ExpectExact(*r);
+    bool noted = false;
+    for (const auto& [key, note] : r->notes)
+      noted = noted || (key == "initialization" && note.rfind("nominal", 0) == 0);
+    EXPECT_TRUE(noted);
+  }
+}
+
 // beams replaces beams_deg: a session that sets beams and keeps the default
 // beams_deg is written with beams alone, which the reader takes back.
 TEST(FixedBeamTest, BeamsAloneAreWrittenInPlaceOfTheDefaultBeamsDeg) {
