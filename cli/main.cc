@@ -121,7 +121,9 @@ const std::vector<Command>& Commands() {
        "sensor moved; --update). A fixed-beam session (sensor without travel) runs the search "
        "pattern's passes at --speed-mm-s through a driver offering `pass`, aimed with the log's "
        "nominal.tools offset from where the driver's flange holds the TCP at the fork's centre; "
-       "each pass is saved before the next (--estimate-latency: the unit's signal latency too).",
+       "each pass is saved before the next (--estimate-latency: the unit's signal latency too); "
+       "--plan=minimal runs the fixed-beam planner's passes instead, to a tool p95 of "
+       "--target-mm (0.05 mm unless given).",
        {"session", "driver", "plan", "target_mm", "two_way", "method", "driver_timeout_s",
         "calibration", "tool", "tolerance_mm", "alpha", "update", "speed_mm_s", "estimate_latency",
         "out"},

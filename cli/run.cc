@@ -30,6 +30,7 @@
 #include "estimator/estimate.h"
 #include "locate/locate.h"
 #include "motions/check_plan.h"
+#include "motions/fixed_beam_run.h"
 #include "motions/procedure.h"
 #include "sim/fixed_beam_cell.h"
 
@@ -282,17 +283,25 @@ int EstimateAndWrite(const RunSetup& setup, const Session& session) {
 
 // --- Fixed-beam units -------------------------------------------------------
 
-// The passes of `plan` for a fixed-beam unit, laid out at the nominal cell.
-StatusOr<std::vector<PlannedPass>> FixedBeamPasses(PlanKind plan, const SensorSpec& sensor,
-                                                   const Pose& base_from_sensor,
-                                                   const Eigen::Vector3d& tcp_in_flange) {
-  if (plan == PlanKind::kMinimal)
-    return Status::InvalidInput(
-        "--plan=minimal: not yet for a fixed-beam unit; --plan=paper runs the standard search "
-        "pattern");
+// The standard search pattern's passes, laid out at the nominal cell.
+StatusOr<std::vector<PlannedPass>> StandardPasses(const SensorSpec& sensor,
+                                                  const Pose& base_from_sensor,
+                                                  const Eigen::Vector3d& tcp_in_flange) {
   SearchPattern pattern;
   pattern.speeds_mm_s = {FLAGS_speed_mm_s};
   return SearchPatternPasses(pattern, sensor, base_from_sensor, tcp_in_flange);
+}
+
+// The planner's options from the flags: the fixed-beam target is the p95 of
+// |dt| (issue 15), 0.05 mm unless --target-mm says otherwise.
+FixedBeamPlanOptions PlannerOptions() {
+  FixedBeamPlanOptions options;
+  options.speed_mm_s = FLAGS_speed_mm_s;
+  options.estimate_latency = FLAGS_estimate_latency;
+  gflags::CommandLineFlagInfo info;
+  if (gflags::GetCommandLineFlagInfo("target_mm", &info) && !info.is_default)
+    options.target_mm = FLAGS_target_mm;
+  return options;
 }
 
 // The tool offset the passes are aimed with: nominal.tools.NAME, else the
@@ -369,6 +378,35 @@ Status AfterPass(const std::string& id, size_t logged_before, const Session& so_
   return Status::Ok();
 }
 
+// The planner's adaptive run from the nominal cell (motions/fixed_beam_run.h),
+// each pass saved as it is done; a resumed run keeps the logged passes.
+Status RunPlannedPasses(const Pose& nominal_sensor, const Eigen::Vector3d& nominal_tcp,
+                        DriverCell* cell, Session* session) {
+  Scenario nominal;
+  nominal.name = "nominal";
+  nominal.sensor = session->sensor;
+  nominal.base_from_sensor = nominal_sensor;
+  const Tool& tool = session->tools.front();
+  nominal.tools = {ToolTruth{tool.name, tool.radius, nominal_tcp, tool.offset.has_value()}};
+  size_t before = session->observations.size();
+  const auto after_pass = [&](const Session& so_far) {
+    const std::string id = so_far.observations.size() > before ? so_far.observations.back().id
+                                                               : std::string("(planned)");
+    const Status s = AfterPass(id, before, so_far);
+    before = so_far.observations.size();
+    return s;
+  };
+  const StatusOr<FixedBeamPlanRun> plan =
+      RunFixedBeamPlan(PlannerOptions(), nominal, cell, session, after_pass);
+  if (!plan.ok()) return plan.status();
+  Progress() << "the plan " << (plan->reached ? "reached" : "did not reach")
+             << " its target: predicted tool p95 "
+             << (std::isfinite(plan->predicted_p95_mm) ? Fixed(plan->predicted_p95_mm, 4) + " mm"
+                                                       : std::string("not determined"))
+             << " after " << plan->rounds.size() << " estimates" << std::endl;
+  return Status::Ok();
+}
+
 // Runs the plan's passes not yet in the log, each saved as it is done.
 Status RunFixedBeamPasses(const std::vector<PlannedPass>& passes, const std::string& tool,
                           const std::set<std::string>& logged, DriverCell* cell, Session* session) {
@@ -414,10 +452,12 @@ int RunFixedBeam(RunSetup* setup) {
   if (!cell.ok()) return Fail(cell.status());
   StatusOr<Pose> sensor = NominalSensor(session, (*cell)->hello().flange, *tcp);
   if (!sensor.ok()) return Fail(sensor.status());
-  StatusOr<std::vector<PlannedPass>> passes =
-      FixedBeamPasses(setup->options.plan, session.sensor, *sensor, *tcp);
+  const bool planned = setup->options.plan == PlanKind::kMinimal;
+  StatusOr<std::vector<PlannedPass>> passes = std::vector<PlannedPass>();
+  if (!planned) passes = StandardPasses(session.sensor, *sensor, *tcp);
   if (!passes.ok()) return Fail(passes.status());
-  StatusOr<std::set<std::string>> logged = LoggedPasses(session, tool.name, passes->size());
+  const size_t most = planned ? static_cast<size_t>(PlannerOptions().max_passes) : passes->size();
+  StatusOr<std::set<std::string>> logged = LoggedPasses(session, tool.name, most);
   if (!logged.ok()) return Fail(logged.status());
   if (first_start) {
     // Before the first pass, so that a resumed run lays out the same passes.
@@ -426,9 +466,12 @@ int RunFixedBeam(RunSetup* setup) {
     const Status saved = WriteSessionFile(session, FLAGS_session);
     if (!saved.ok()) return Fail(Status::Failed("cannot save the run log: " + saved.message()));
   }
-  Progress() << passes->size() << " passes, " << logged->size() << " in " << FLAGS_session
-             << std::endl;
-  const Status run = RunFixedBeamPasses(*passes, tool.name, *logged, cell->get(), &session);
+  Progress() << (planned ? std::string("planned passes")
+                         : std::to_string(passes->size()) + " passes")
+             << ", " << logged->size() << " in " << FLAGS_session << std::endl;
+  const Status run = planned
+                         ? RunPlannedPasses(*sensor, *tcp, cell->get(), &session)
+                         : RunFixedBeamPasses(*passes, tool.name, *logged, cell->get(), &session);
   const std::string last = (*cell)->last_request();
   cell->reset();  // Bye, and the driver process reaped.
   if (!run.ok()) {
@@ -439,8 +482,8 @@ int RunFixedBeam(RunSetup* setup) {
               << run.message() << "\n";
     return run.exit_code();
   }
-  Progress() << "done: " << passes->size() << " passes, " << session.observations.size()
-             << " observations in " << FLAGS_session << std::endl;
+  Progress() << "done: " << session.observations.size() << " observations in " << FLAGS_session
+             << std::endl;
   const std::string uncrossed = UncrossedBeams(session);
   if (!uncrossed.empty())
     std::cerr << "beamcal: warning: no pass went through beam(s) " << uncrossed

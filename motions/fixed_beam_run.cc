@@ -1,5 +1,6 @@
 #include "motions/fixed_beam_run.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -27,6 +28,16 @@ int LabelIndex(const std::vector<std::string>& labels, const std::string& label)
   for (size_t i = 0; i < labels.size(); ++i)
     if (labels[i] == label) return static_cast<int>(i);
   return -1;
+}
+
+// One past the largest k of the log's observations "p<k>" (0 for none).
+int NextPassIndex(const Session& log) {
+  int next = 0;
+  for (const Observation& o : log.observations)
+    if (o.id.size() > 1 && o.id.size() < 9 && o.id[0] == 'p' &&
+        o.id.find_first_not_of("0123456789", 1) == std::string::npos)
+      next = std::max(next, std::stoi(o.id.substr(1)) + 1);
+  return next;
 }
 
 // The joint estimate of the session so far and its own prediction.
@@ -175,7 +186,9 @@ StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
   run += static_cast<int>(crossings.size());
   PlannedPass last = AimTipPass(*log, seed->back());
   BEAMCAL_RETURN_IF_ERROR(RunPasses({last}, tool, cell, log, run, after_pass));
-  ++run;
+  // A resumed run's log may hold passes of later rounds: they are data like
+  // the rest, and the next passes are numbered after them.
+  run = std::max(run + 1, NextPassIndex(*log));
 
   FixedBeamPlanRun out;
   while (true) {

@@ -50,8 +50,10 @@ struct FixedBeamPlanRun {
 // session header (sensor, tools including `nominal`'s first, by name) and
 // receives one observation per pass that met a beam (RunPasses);
 // `after_pass` (may be empty) is called after every pass, a non-OK status
-// stops the run. Fails when an estimate fails (the session so far stays in
-// `log`).
+// stops the run. A log that already holds passes (a resumed run) keeps
+// them: the seed's logged passes are not run again, and the estimate and
+// the plan after the seed use every logged pass. Fails when an estimate fails (the session so far
+// stays in `log`).
 StatusOr<FixedBeamPlanRun> RunFixedBeamPlan(
     const FixedBeamPlanOptions& options, const Scenario& nominal, PassCell* cell, Session* log,
     const std::function<Status(const Session&)>& after_pass = {});

@@ -278,11 +278,15 @@ Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool
                  const std::function<Status(const Session&)>& after_pass) {
   for (size_t k = 0; k < passes.size(); ++k) {
     const PlannedPass& p = passes[k];
+    const std::string id = "p" + std::to_string(first_index + static_cast<int>(k));
+    const auto logged = [&](const Observation& o) { return o.id == id; };
+    // Logged by the run this one resumes.
+    if (std::any_of(session->observations.begin(), session->observations.end(), logged)) continue;
     StatusOr<std::vector<Edge>> edges = cell->Pass(p.from, p.to, p.speed_mm_s);
     if (!edges.ok()) return edges.status();
     if (!edges->empty()) {
       Observation o;
-      o.id = "p" + std::to_string(first_index + static_cast<int>(k));
+      o.id = id;
       o.tool = tool;
       o.stage = p.stage;
       o.has_flange = false;

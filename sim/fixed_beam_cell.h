@@ -148,9 +148,10 @@ StatusOr<std::vector<PlannedPass>> SearchPatternPasses(const SearchPattern& patt
 // Runs `passes` on `cell` in order; appends to `session` one observation per
 // pass that met a beam: id "p<k>" with k = first_index + the pass's index,
 // tool `tool`, stage, edges, base_from_flange the first edge's flange,
-// has_flange false. `after_pass` (may be empty) is called after every pass
-// with the session so far (a run log saves it there); a non-OK status from
-// it stops the run.
+// has_flange false. A pass whose id the session already holds is not run
+// (a resumed run: the log has it). `after_pass` (may be empty) is called
+// after every pass run with the session so far (a run log saves it there);
+// a non-OK status from it stops the run.
 Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool, PassCell* cell,
                  Session* session, int first_index = 0,
                  const std::function<Status(const Session&)>& after_pass = {});

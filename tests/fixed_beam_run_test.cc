@@ -251,12 +251,47 @@ TEST_F(FixedBeamRunTest, BadLogsAndPlansAreRefusedWithExit2) {
   EXPECT_NE(r.err.find("(id \"p99\"): not one of the plan's 36 passes"), std::string::npos)
       << r.err;
 
-  // The minimal plan is not there yet; the check plan is not for this unit.
-  r = Run(Header("minimal.json"), Driver(), "--plan=minimal");
-  EXPECT_EQ(r.exit_code, 2) << r.err;
-  EXPECT_NE(r.err.find("--plan=minimal: not yet"), std::string::npos) << r.err;
   r = Run(Header("speed.json"), Driver(), "--speed-mm-s=0");
   EXPECT_EQ(r.exit_code, 2) << r.err;
+}
+
+// --plan=minimal: the planner's adaptive run (motions/fixed_beam_run.h) from
+// the nominal cell, fewer passes than the pattern's 36, the estimate within 4
+// of its sigmas of the truth (as above). Stopped by a driver that exits after
+// 6 answers (hello and 5 passes), it keeps what those passes met, and the same
+// command resumes: the logged passes are not run again and stay as they
+// were, the plan goes on from them.
+TEST_F(FixedBeamRunTest, MinimalPlanRunsFewerPassesAndResumes) {
+  const std::string log = Header("log.json");
+  const std::string jitter = "--jitter-ms=0.1";
+  CommandOutput r = Run(log, Driver(jitter + " --fail-after=6"), "--plan=minimal");
+  ASSERT_EQ(r.exit_code, 1) << r.err;
+  const std::vector<Observation> before = Observations(log);
+  // Each of the 5 passes that met a beam (the seed's are aimed at a nominal
+  // cell a little off, and one may miss).
+  ASSERT_GE(before.size(), 1u);
+  ASSERT_LE(before.size(), 5u);
+  // The resumed driver draws its noise afresh (seed 3 again): the logged
+  // passes must not be asked for again.
+  r = Run(log, Driver(jitter), "--plan=minimal");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("reached its target"), std::string::npos) << r.out;
+  const std::vector<Observation> after = Observations(log);
+  ASSERT_GT(after.size(), before.size());
+  EXPECT_LT(after.size(), static_cast<size_t>(kPasses));
+  for (size_t i = 0; i < before.size(); ++i) {
+    EXPECT_EQ(after[i].id, before[i].id);
+    ASSERT_EQ(after[i].edges.size(), before[i].edges.size());
+    for (size_t e = 0; e < before[i].edges.size(); ++e)
+      EXPECT_EQ(after[i].edges[e].base_from_flange->translation,
+                before[i].edges[e].base_from_flange->translation);
+  }
+  StatusOr<CalibrationResult> result = ReadResultFile(Path("result.json"));
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  const ToolResult& tool = result->tools.front();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_LT(std::abs(tool.offset[i] - Eigen::Vector3d(2.5, -1.5, 160.0)[i]), 4.0 * *tool.sigma[i])
+        << i;
 }
 
 // A reference tool (tools.pin.offset, no nominal): the passes are aimed with
