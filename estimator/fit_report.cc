@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "core/text.h"
+#include "estimator/joint_estimator_stages.h"
 
 namespace beamcal {
 namespace {
@@ -195,6 +196,23 @@ Status MisfitStatus(const std::string& what, const Session& session,
           FormatNumber("%.3f", (found - *tool.offset).norm()) + " mm from the given " +
           FormatPoint(*tool.offset) + "): check tools." + tool.name + ".offset");
     }
+  }
+  // Latched edges that come late: a signal latency the model leaves out
+  // (1-5 ms at 50-250 mm/s is 0.05-1.25 mm along the path).
+  if (!options.estimate_latency && HasLatchedVelocities(session)) {
+    ProblemOptions with_latency = options;
+    with_latency.estimate_latency = true;
+    if (const auto fit = FitAgain(session, parameters, with_latency, solver);
+        fit && fit->rms_sigma <= max_rms_sigma)
+      return Status::NotConverged(
+          misfit + ": the latched edges come late: with a signal latency of " +
+          FormatNumber("%.3g", fit->parameters.latency_ms) + " ms they fit (" +
+          FormatNumber("%.3g", fit->rms_sigma) + " sigma), where the session " +
+          (session.sensor.latency_ms
+               ? "declares sensor.latency_ms " + FormatNumber("%.3g", *session.sensor.latency_ms)
+               : std::string("declares none")) +
+          ": estimate it (estimate --estimate-latency, method joint) or declare it as "
+          "sensor.latency_ms");
   }
   // Otherwise: the noise the residuals imply against the declared one.
   const std::vector<bool> edges = UsesEdges(session, options.measurements);

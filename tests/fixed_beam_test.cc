@@ -9,6 +9,7 @@
 #include <tuple>
 
 #include "core/session_io.h"
+#include "core/text.h"
 #include "estimator/estimate.h"
 #include "estimator/fixed_beam_classic.h"
 #include "residuals/edge_error.h"
@@ -228,6 +229,14 @@ TEST(FixedBeamTest, AnIgnoredLatencyDoesNotFit) {
   const StatusOr<CalibrationResult> r = Estimate(s, FromNearTruth(fork, s));
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kNotConverged) << r.status().message();
+  // The refusal names the cause and the latency that fits (noise-free: the
+  // session's own, to the three digits printed).
+  const std::string& m = r.status().message();
+  EXPECT_NE(m.find("the latched edges come late: with a signal latency of " +
+                   FormatNumber("%.3g", fork.latency_ms) + " ms they fit"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("--estimate-latency"), std::string::npos) << m;
 }
 
 TEST(FixedBeamTest, ALatencyOfOneWayPassesAtOneSpeedIsUndetermined) {
