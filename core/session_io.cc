@@ -373,6 +373,22 @@ Status ReadObservation(const Json& v, const Session& session, const ToolNames& t
   return Status::Ok();
 }
 
+// {NAME: [x, y, z], ...}: an offset in {F}, mm, per tool the session
+// declares (truth.tools, nominal.tools).
+Status ReadToolOffsets(const Json& v, const std::string& path, const ToolNames& tools,
+                       const Context& ctx,
+                       std::vector<std::pair<std::string, Eigen::Vector3d>>* offsets) {
+  BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
+  for (const auto& [name, value] : v.items()) {
+    if (!tools.count(name))
+      return ctx.Error(Join(path, name), "unknown tool (not under \"tools\")");
+    Eigen::Vector3d t;
+    BEAMCAL_RETURN_IF_ERROR(Vector3(value, Join(path, name), ctx, &t));
+    offsets->emplace_back(name, t);
+  }
+  return Status::Ok();
+}
+
 Status ReadTruth(const Json& v, const ToolNames& tools, const Context& ctx, Session* session) {
   const std::string path = "truth";
   BEAMCAL_RETURN_IF_ERROR(ExpectObject(v, path, ctx));
@@ -382,17 +398,9 @@ Status ReadTruth(const Json& v, const ToolNames& tools, const Context& ctx, Sess
   BEAMCAL_RETURN_IF_ERROR(Member(v, "sensor", true, path, ctx, &m));
   BEAMCAL_RETURN_IF_ERROR(ReadPose(*m, Join(path, "sensor"), ctx, &truth.base_from_sensor));
   BEAMCAL_RETURN_IF_ERROR(Member(v, "tools", false, path, ctx, &m));
-  if (m) {
-    const std::string tools_path = Join(path, "tools");
-    BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, tools_path, ctx));
-    for (const auto& [name, value] : m->items()) {
-      if (!tools.count(name))
-        return ctx.Error(Join(tools_path, name), "unknown tool (not under \"tools\")");
-      Eigen::Vector3d t;
-      BEAMCAL_RETURN_IF_ERROR(Vector3(value, Join(tools_path, name), ctx, &t));
-      truth.tcp_in_flange.emplace_back(name, t);
-    }
-  }
+  if (m)
+    BEAMCAL_RETURN_IF_ERROR(
+        ReadToolOffsets(*m, Join(path, "tools"), tools, ctx, &truth.tcp_in_flange));
   session->truth = truth;
   return Status::Ok();
 }
@@ -411,17 +419,9 @@ Status ReadNominal(const Json& v, const ToolNames& tools, const Context& ctx, Se
     nominal.base_from_sensor = pose;
   }
   BEAMCAL_RETURN_IF_ERROR(Member(v, "tools", false, path, ctx, &m));
-  if (m) {
-    const std::string tools_path = Join(path, "tools");
-    BEAMCAL_RETURN_IF_ERROR(ExpectObject(*m, tools_path, ctx));
-    for (const auto& [name, value] : m->items()) {
-      if (!tools.count(name))
-        return ctx.Error(Join(tools_path, name), "unknown tool (not under \"tools\")");
-      Eigen::Vector3d t;
-      BEAMCAL_RETURN_IF_ERROR(Vector3(value, Join(tools_path, name), ctx, &t));
-      nominal.tcp_in_flange.emplace_back(name, t);
-    }
-  }
+  if (m)
+    BEAMCAL_RETURN_IF_ERROR(
+        ReadToolOffsets(*m, Join(path, "tools"), tools, ctx, &nominal.tcp_in_flange));
   session->nominal = nominal;
   return Status::Ok();
 }
