@@ -274,6 +274,55 @@ Status ReadBeams(const Json& v, const SensorSpec& sensor, const Context& ctx,
   return Status::Ok();
 }
 
+namespace {
+
+// A convex tool on a straight pass blocks a beam over one interval of the
+// path: per beam the edges are [blocked], [clear] (a pass that starts
+// blocked) or [blocked, clear], nothing after a clear one.
+Status CheckBeamSequence(const Edge& e, const std::string& path, const Context& ctx,
+                         std::vector<int>* last_state) {
+  int& last = (*last_state)[e.beam];  // -1: none yet; 1 blocked; 0 clear.
+  if (last == 0)
+    return ctx.Error(json::Join(path, "blocked"),
+                     "beam " + std::to_string(e.beam) +
+                         " was cleared earlier on this pass: a straight pass blocks a beam over "
+                         "one stretch of it (blocked, then clear)");
+  if (last == 1 && e.blocked)
+    return ctx.Error(json::Join(path, "blocked"),
+                     "beam " + std::to_string(e.beam) + " became blocked twice in a row");
+  last = static_cast<int>(e.blocked);
+  return Status::Ok();
+}
+
+// The latched velocity is the commanded move's (kPassVelocityAngleDeg,
+// kPassSpeedRange); without one the commanded velocity is the edge's.
+Status CheckPassVelocity(const Eigen::Vector3d& along, double speed_mm_s, const std::string& path,
+                         const Context& ctx, Edge* e) {
+  const Eigen::Vector3d commanded =
+      along.norm() > 0.0 ? Eigen::Vector3d(speed_mm_s * along.normalized()) : along;
+  if (!e->flange_velocity) {
+    e->flange_velocity = commanded;
+    return Status::Ok();
+  }
+  const Eigen::Vector3d& v = *e->flange_velocity;
+  const double speed = v.norm();
+  const double cos_angle = speed > 0.0 ? v.dot(commanded) / (speed * speed_mm_s) : -1.0;
+  if (!(speed >= kPassSpeedRange[0] * speed_mm_s && speed <= kPassSpeedRange[1] * speed_mm_s &&
+        cos_angle >= std::cos(kPassVelocityAngleDeg * kDegToRad)))
+    return ctx.Error(
+        json::Join(path, "flange_velocity"),
+        json::FormatNumber(speed) + " mm/s at " +
+            json::FormatNumber(std::acos(std::clamp(cos_angle, -1.0, 1.0)) / kDegToRad) +
+            " deg from the commanded " + json::FormatNumber(speed_mm_s) +
+            " mm/s along the pass: not this pass's velocity (at most " +
+            json::FormatNumber(kPassVelocityAngleDeg) + " deg off, " +
+            json::FormatNumber(kPassSpeedRange[0]) + "-" + json::FormatNumber(kPassSpeedRange[1]) +
+            " times its speed)");
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, const Pose& to,
                   double speed_mm_s, const Context& ctx, std::vector<Edge>* edges) {
   const Json* m;
@@ -296,11 +345,8 @@ Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, con
     if (!e.base_from_flange)
       return ctx.Error(json::Join(path, "flange"),
                        "missing: a pass latches the flange pose at every transition");
-    if (last_state[e.beam] == static_cast<int>(e.blocked))
-      return ctx.Error(json::Join(path, "blocked"),
-                       std::string("beam ") + std::to_string(e.beam) + " became " +
-                           (e.blocked ? "blocked" : "clear") + " twice in a row");
-    last_state[e.beam] = static_cast<int>(e.blocked);
+    BEAMCAL_RETURN_IF_ERROR(CheckBeamSequence(e, path, ctx, &last_state));
+    BEAMCAL_RETURN_IF_ERROR(CheckPassVelocity(along, speed_mm_s, path, ctx, &e));
     const Pose& latched = *e.base_from_flange;
     const double turn = RotationErrorDeg(latched.rotation, from.rotation);
     if (turn > kPassTurnToleranceDeg)

@@ -106,15 +106,22 @@ constexpr double kPassLateS = 0.010;
 // deg: a straight pass keeps the orientation, and a robot holds it to its
 // repeatability (~0.01 deg); 0.05 deg is five times that.
 constexpr double kPassTurnToleranceDeg = 0.05;
+// A latched flange velocity must be the commanded move's: within this angle
+// of its direction, and its speed within this range of the commanded one
+// (slower where a latch falls in the move's acceleration, a little faster
+// where a controller overshoots). A velocity outside is not this pass's.
+constexpr double kPassVelocityAngleDeg = 5.0;
+constexpr double kPassSpeedRange[2] = {0.05, 1.2};
 
 // The answer to pass(from, to, speed_mm_s) of a sensor without travel:
 // `edges` an array of at most two transitions per beam (a convex tool
-// crosses a beam line at most once on a straight pass), each beam's states
-// alternating; each edge's beam exists, `blocked` is a boolean, `flange` a
-// POSE (unit quaternion) required, with the commanded rotation
-// (kPassTurnToleranceDeg) and its position on the commanded segment (see
-// kPassSlackMm); `flange_velocity` optional, finite and below any robot's
-// speed.
+// blocks a beam line over one stretch of a straight pass: per beam
+// [blocked], [clear] or [blocked, clear]); each edge's beam exists,
+// `blocked` is a boolean, `flange` a POSE (unit quaternion) required, with
+// the commanded rotation (kPassTurnToleranceDeg) and its position on the
+// commanded segment (see kPassSlackMm); `flange_velocity` optional, and
+// where given the commanded move's (kPassVelocityAngleDeg,
+// kPassSpeedRange); where absent the commanded velocity is filled in.
 Status ReadPassed(const Json& v, const SensorSpec& sensor, const Pose& from, const Pose& to,
                   double speed_mm_s, const json::Context& ctx, std::vector<Edge>* edges);
 

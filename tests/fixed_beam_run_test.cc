@@ -369,10 +369,11 @@ class ReadPassedTest : public ::testing::Test {
   }
 
   static std::string EdgeText(int beam, bool blocked, const std::string& p,
-                              const std::string& q = "[0, 1, 0, 0]") {
+                              const std::string& q = "[0, 1, 0, 0]",
+                              const std::string& velocity = "[100, 0, 0]") {
     return "{\"beam\": " + std::to_string(beam) + ", \"blocked\": " + (blocked ? "true" : "false") +
            ", \"flange\": {\"p\": " + p + ", \"q_wxyz\": " + q +
-           "}, \"flange_velocity\": [100, 0, 0]}";
+           "}, \"flange_velocity\": " + velocity + "}";
   }
 
   SensorSpec sensor_;
@@ -396,6 +397,15 @@ TEST_F(ReadPassedTest, ReadsAnAnswerOnThePath) {
   EXPECT_FALSE(edges[1].blocked);
   EXPECT_EQ(edges[1].base_from_flange->translation, Eigen::Vector3d(2.0, 0.3, 100.0));
   EXPECT_EQ(*edges[2].flange_velocity, Eigen::Vector3d(100.0, 0.0, 0.0));
+  // A pass that starts blocked: beam 0 only clears. A latch in the move's
+  // acceleration (10 mm/s, 2 deg off the path). Without a velocity: the
+  // commanded one.
+  ASSERT_TRUE(Read(EdgeText(0, false, "[0, 0, 100]", "[0, 1, 0, 0]", "[9.994, 0.349, 0]") + "," +
+                       "{\"beam\": 1, \"blocked\": true, \"flange\": {\"p\": [1, 0, 100], "
+                       "\"q_wxyz\": [0, 1, 0, 0]}}",
+                   &edges)
+                  .ok());
+  EXPECT_EQ(*edges[1].flange_velocity, Eigen::Vector3d(100.0, 0.0, 0.0));
   // No edges: a pass that met no beam.
   EXPECT_TRUE(Read("", &edges).ok());
   EXPECT_TRUE(edges.empty());
@@ -420,6 +430,21 @@ TEST_F(ReadPassedTest, RefusesWhatNoPassGives) {
   // One beam blocked twice.
   EXPECT_EQ(message(EdgeText(0, true, "[0, 0, 100]") + "," + EdgeText(0, true, "[1, 0, 100]")),
             "request 12 (pass): edges[1].blocked: beam 0 became blocked twice in a row");
+  // Blocked again after it cleared, and cleared twice: a convex tool on a
+  // straight pass blocks a beam over one stretch.
+  for (const std::string& again :
+       {EdgeText(0, false, "[0, 0, 100]") + "," + EdgeText(0, true, "[1, 0, 100]"),
+        EdgeText(0, true, "[0, 0, 100]") + "," + EdgeText(0, false, "[1, 0, 100]") + "," +
+            EdgeText(0, true, "[2, 0, 100]")})
+    EXPECT_NE(message(again).find("blocked: beam 0 was cleared earlier on this pass"),
+              std::string::npos)
+        << message(again);
+  // Velocities that are not this pass's: backwards, sideways, too slow.
+  for (const char* velocity : {"[-100, 0, 0]", "[0, 100, 0]", "[1, 0, 0]"})
+    EXPECT_NE(message(EdgeText(0, true, "[0, 0, 100]", "[0, 1, 0, 0]", velocity))
+                  .find("edges[0].flange_velocity: "),
+              std::string::npos)
+        << velocity;
   // Five transitions of two beams.
   std::string five;
   for (int i = 0; i < 5; ++i) five += (i ? "," : "") + EdgeText(i % 2, i < 2, "[0, 0, 100]");
