@@ -26,6 +26,7 @@
 #include "core/file_util.h"
 #include "core/result_io.h"
 #include "core/session_io.h"
+#include "core/text.h"
 #include "driver/driver_cell.h"
 #include "estimator/estimate.h"
 #include "locate/locate.h"
@@ -188,6 +189,35 @@ Status PlanTheCheck(RunSetup* setup) {
                               "\", the tool the check of " + FLAGS_calibration + " is of");
 }
 
+// A fixed-beam log and the flags for its plan, before any move. Its noise
+// is sigma_edge, as the session gives it.
+Status PrepareFixedBeam(PlanKind plan, const Session& session) {
+  if (plan != PlanKind::kMinimal) {
+    if (!session.sensor.sigma_edge)
+      std::cerr << "beamcal: warning: " << FLAGS_session
+                << " declares no sensor.sigma_edge: the estimate takes the noise from the "
+                   "residuals and cannot check the fit against it\n";
+    return Status::Ok();
+  }
+  const Tool& tool = session.tools.front();
+  if (tool.offset)
+    return Status::InvalidInput(
+        FLAGS_session + ": tools." + tool.name +
+        ".offset makes it a reference tool, held at that offset, and --plan=minimal plans the "
+        "passes that estimate it: give its offset as nominal.tools." +
+        tool.name + " instead, or run --plan=paper");
+  if (!session.sensor.sigma_edge)
+    return Status::InvalidInput(FLAGS_session +
+                                ": sensor.sigma_edge: missing; --plan=minimal plans the passes "
+                                "for the declared noise of a latched edge (mm along the path)");
+  gflags::CommandLineFlagInfo info;
+  if (gflags::GetCommandLineFlagInfo("target_mm", &info) && !info.is_default &&
+      !(FLAGS_target_mm >= 1e-4 && FLAGS_target_mm <= 10.0))
+    return Status::InvalidInput("--target-mm: " + FormatNumber("%g", FLAGS_target_mm) +
+                                " is not in [0.0001, 10] mm");
+  return Status::Ok();
+}
+
 // The checks before the driver starts: flags, --out, the log's header.
 Status Prepare(RunSetup* setup) {
   if (FLAGS_session.empty()) return Status::InvalidInput("run needs --session=LOG.json");
@@ -214,7 +244,7 @@ Status Prepare(RunSetup* setup) {
     if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
       return Status::InvalidInput("--speed-mm-s: " + std::to_string(FLAGS_speed_mm_s) +
                                   " is not in (0, 2000] mm/s");
-    return Status::Ok();  // Its noise is sigma_edge, as the session gives it.
+    return PrepareFixedBeam(setup->options.plan, setup->session);
   }
   SensorSpec& sensor = setup->session.sensor;
   if (!sensor.sigma_tcp && !sensor.sigma_tcp_xyz) {
@@ -475,11 +505,18 @@ int RunFixedBeam(RunSetup* setup) {
   const std::string last = (*cell)->last_request();
   cell->reset();  // Bye, and the driver process reaped.
   if (!run.ok()) {
-    std::cerr << "beamcal: the " << setup->PlanName() << " plan stopped after "
-              << session.observations.size() << " observations (" << FLAGS_session
-              << " holds every completed pass; the same command resumes)"
-              << (run.message().find(last) == std::string::npos ? " at " + last : "") << ": "
-              << run.message() << "\n";
+    // A driver fault or a stop is kFailed; the planner's estimate failing
+    // is any other code, and the same data would fail the same way.
+    if (run.code() == StatusCode::kFailed)
+      std::cerr << "beamcal: the " << setup->PlanName() << " plan stopped after "
+                << session.observations.size() << " observations (" << FLAGS_session
+                << " holds every completed pass; the same command resumes)"
+                << (run.message().find(last) == std::string::npos ? " at " + last : "") << ": "
+                << run.message() << "\n";
+    else
+      std::cerr << "beamcal: the " << setup->PlanName() << " plan's estimate after "
+                << session.observations.size() << " observations failed (" << FLAGS_session
+                << " holds every completed pass): " << run.message() << "\n";
     return run.exit_code();
   }
   Progress() << "done: " << session.observations.size() << " observations in " << FLAGS_session

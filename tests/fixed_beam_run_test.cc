@@ -253,6 +253,29 @@ TEST_F(FixedBeamRunTest, BadLogsAndPlansAreRefusedWithExit2) {
 
   r = Run(Header("speed.json"), Driver(), "--speed-mm-s=0");
   EXPECT_EQ(r.exit_code, 2) << r.err;
+  // The planner estimates the tool: not with a reference tool, not without
+  // the noise it plans for, not for a target no unit meets.
+  const std::string reference = Header("reference.json");
+  s = ReadSessionFile(reference);
+  ASSERT_TRUE(s.ok());
+  s->tools.front().offset = Eigen::Vector3d(2.5, -1.5, 160.0);
+  ASSERT_TRUE(WriteSessionFile(*s, reference).ok());
+  r = Run(reference, Driver(), "--plan=minimal");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("makes it a reference tool"), std::string::npos) << r.err;
+  const std::string silent = Header("silent.json");
+  s = ReadSessionFile(silent);
+  ASSERT_TRUE(s.ok());
+  s->sensor.sigma_edge.reset();
+  ASSERT_TRUE(WriteSessionFile(*s, silent).ok());
+  r = Run(silent, Driver(), "--plan=minimal");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("sensor.sigma_edge: missing"), std::string::npos) << r.err;
+  r = Run(Header("target.json"), Driver(), "--plan=minimal --target-mm=50");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  // None of them moved the robot.
+  EXPECT_EQ(RequestsIn(r.out), 0) << r.out;
+  EXPECT_EQ(r.exit_code, 2) << r.err;
 }
 
 // --plan=minimal: the planner's adaptive run (motions/fixed_beam_run.h) from
