@@ -372,10 +372,8 @@ StatusOr<std::set<std::string>> LoggedPasses(const Session& session, const std::
     const Observation& o = session.observations[i];
     const std::string where =
         FLAGS_session + ": observations[" + std::to_string(i) + "] (id \"" + o.id + "\"): ";
-    size_t k = passes;
-    if (o.id.size() > 1 && o.id[0] == 'p' &&
-        o.id.find_first_not_of("0123456789", 1) == std::string::npos && o.id.size() < 8)
-      k = std::stoul(o.id.substr(1));
+    const std::optional<int> index = PassIndex(o.id);
+    const size_t k = index ? static_cast<size_t>(*index) : passes;
     if (k >= passes)
       return Status::InvalidInput(where + "not one of the plan's " + std::to_string(passes) +
                                   " passes p0 to p" + std::to_string(passes - 1) +

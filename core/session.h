@@ -166,7 +166,8 @@ struct Truth {
 // knows them (a drawing; estimated all the same, unlike a tool's `offset`),
 // and the sensor's pose in {B} the passes were laid out for (`run` writes it
 // at the first start, so that a resumed run lays out the same passes).
-// Estimators ignore it.
+// Estimators use it only to start a fixed-beam session the classic method
+// cannot start.
 struct Nominal {
   std::optional<Pose> base_from_sensor;
   std::vector<std::pair<std::string, Eigen::Vector3d>> tcp_in_flange;  // By tool.

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 #include "core/option_check.h"
 #include "glog/logging.h"
@@ -611,7 +612,8 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockResiduals() const {
   out.reserve(blocks_.size());
   for (const Block& b : blocks_) {
     Eigen::VectorXd r(b.size);
-    b.cost->Evaluate(b.parameters.data(), r.data(), nullptr);
+    if (!b.cost->Evaluate(b.parameters.data(), r.data(), nullptr))
+      r.setConstant(std::numeric_limits<double>::quiet_NaN());  // As in BlockErrorsMm.
     out.push_back(std::move(r));
   }
   return out;
@@ -622,7 +624,10 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockErrorsMm() const {
   out.reserve(blocks_.size());
   for (const Block& b : blocks_) {
     Eigen::VectorXd r(b.size);
-    b.measurement->Evaluate(b.parameters.data(), r.data(), nullptr);
+    // A residual that does not evaluate is NaN, never garbage: a result
+    // holding it is refused (Estimate(), exit 4).
+    if (!b.measurement->Evaluate(b.parameters.data(), r.data(), nullptr))
+      r.setConstant(std::numeric_limits<double>::quiet_NaN());
     if (b.edge < 0 && !b.prior) {
       r = r.cwiseProduct(sigma_tcp_);
     } else if (!b.prior) {

@@ -56,9 +56,10 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const ProblemOptions& options,
                                                       const std::vector<int>& outliers) {
   CalibrationProblem problem(session, parameters, Plain(options));
-  // The robot's errors (where they are unknowns) fitted at these values;
-  // failing that, held at none.
-  problem.FitRobotShifts();
+  // The robot's errors (where they are unknowns) fitted at these values. A
+  // fit that fails leaves them at its last accepted step: the residuals are
+  // then a little larger, never smaller, than at the fitted errors.
+  static_cast<void>(problem.FitRobotShifts());
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
   const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
   std::vector<ObservationResidual> out(session.observations.size());

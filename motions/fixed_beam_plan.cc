@@ -37,6 +37,7 @@ constexpr double kRidge = 1e-8;
 // the same, as eigenvalues of the information (its square).
 const double kNullTolerance = ObservabilityOptions().null_tolerance;
 
+// The smallest eigenvalue of `information` in `metric`, and its ratio to
 // the largest.
 double SmallestInMetric(const Eigen::MatrixXd& information, const Eigen::VectorXd& metric,
                         double* ratio = nullptr) {
@@ -140,8 +141,6 @@ Eigen::VectorXd PlannerMetric(const FixedBeamPlanOptions& options, int n) {
   layout.latency_mm_per_ms = options.speed_mm_s * 1e-3;
   return layout.TangentToMetric();
 }
-
-// The smallest eigenvalue of `information` in `metric`, and its ratio to
 
 Status FixedBeamPlanOptions::Check() const {
   Status s = OptionCheck("FixedBeamPlanOptions")
@@ -302,8 +301,8 @@ StatusOr<Eigen::MatrixXd> SessionInformation(const Session& session,
 }
 
 StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<PlannedPass>& passes,
-                                                       const Scenario& cell,
-                                                       bool estimate_latency) {
+                                                       const Scenario& cell, bool estimate_latency,
+                                                       const std::optional<RobotNoise>& robot) {
   if (cell.tools.empty()) return Status::InvalidInput("the planner's cell has no tool");
   // The passes noise-free at the cell as known: no jitter, no path noise, its
   // latency; the generator is never drawn from.
@@ -315,6 +314,7 @@ StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<Planned
   if (!simulated.ok()) return simulated.status();
   Session session = cell.SessionSkeleton();
   session.observations.clear();
+  session.robot = robot;
   BEAMCAL_RETURN_IF_ERROR(
       RunPasses(passes, cell.tools.front().name, simulated->get(), &session, 0, {}));
 
@@ -331,8 +331,12 @@ StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<Planned
   int row = 0;
   for (const CalibrationProblem::Block& b : problem.blocks()) {
     if (!b.active) continue;
+    if (b.prior) {  // Of no pass.
+      row += b.size;
+      continue;
+    }
     // RunPasses names observation "p<k>" after pass k.
-    const int pass = std::stoi(session.observations[b.observation].id.substr(1));
+    const int pass = *PassIndex(session.observations[b.observation].id);
     const Eigen::MatrixXd rows = jacobian->block(row, 0, b.size, n);
     information[pass] += rows.transpose() * rows;
     row += b.size;
@@ -460,7 +464,7 @@ StatusOr<FixedBeamPlan> PlanFixedBeam(const FixedBeamPlanOptions& options,
   Eigen::MatrixXd information = seed_information->front();
   for (size_t i = 1; i < seed_information->size(); ++i) information += (*seed_information)[i];
   const Eigen::VectorXd metric = PlannerMetric(options, static_cast<int>(information.rows()));
-  if (!PrecisionOf(information).determined)
+  if (!PrecisionOf(information, metric).determined)
     return Status::Unobservable("the fixed-beam seed passes do not determine every unknown here");
   const std::vector<int> chosen =
       GreedyPasses(options, *candidates, *candidate_information, information, &seed->back(),

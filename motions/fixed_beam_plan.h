@@ -16,6 +16,7 @@
 #define BEAMCAL_MOTIONS_FIXED_BEAM_PLAN_H_
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -118,10 +119,12 @@ StatusOr<std::vector<PlannedPass>> FixedBeamCandidatePasses(const FixedBeamPlanO
 
 // Per pass, the information (tangent coordinates of CalibrationProblem:
 // rotation half angles, position, the tool's offset, the latency if
-// estimated) its noise-free edges at `cell` would add; zero for a pass that
-// meets no beam.
-StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(const std::vector<PlannedPass>& passes,
-                                                       const Scenario& cell, bool estimate_latency);
+// estimated) its noise-free edges at `cell` would add, with the robot's
+// pose noise `robot` where the session declares one (a latched edge's path
+// noise); zero for a pass that meets no beam.
+StatusOr<std::vector<Eigen::MatrixXd>> PassInformation(
+    const std::vector<PlannedPass>& passes, const Scenario& cell, bool estimate_latency,
+    const std::optional<RobotNoise>& robot = std::nullopt);
 
 // The information of a session's edges at `at` (same coordinates), and
 // the metric of its coordinates (ParameterLayout::TangentToMetric) if asked.

@@ -34,9 +34,7 @@ int LabelIndex(const std::vector<std::string>& labels, const std::string& label)
 int NextPassIndex(const Session& log) {
   int next = 0;
   for (const Observation& o : log.observations)
-    if (o.id.size() > 1 && o.id.size() < 9 && o.id[0] == 'p' &&
-        o.id.find_first_not_of("0123456789", 1) == std::string::npos)
-      next = std::max(next, std::stoi(o.id.substr(1)) + 1);
+    if (const std::optional<int> k = PassIndex(o.id)) next = std::max(next, *k + 1);
   return next;
 }
 
@@ -135,7 +133,7 @@ StatusOr<std::vector<PlannedPass>> ReplanAt(const FixedBeamPlanOptions& options,
   StatusOr<std::vector<PlannedPass>> candidates = FixedBeamCandidatePasses(options, at);
   if (!candidates.ok()) return candidates.status();
   StatusOr<std::vector<Eigen::MatrixXd>> candidate_information =
-      PassInformation(*candidates, at, options.estimate_latency);
+      PassInformation(*candidates, at, options.estimate_latency, log.robot);
   if (!candidate_information.ok()) return candidate_information.status();
   Eigen::VectorXd metric;
   StatusOr<Eigen::MatrixXd> information =

@@ -34,7 +34,6 @@ bool CorrelatedGroup::Refresh(const double* const* parameters, bool jacobians) c
   if (cached_ && at == cached_at_ && (cached_jacobians_ || !jacobians)) return true;
   cached_ = false;
   std::vector<double*> member_jacobians(parameter_block_sizes_.size(), nullptr);
-  RowMajor scratch;
   for (size_t j = 0; j < members_.size(); ++j) {
     const ceres::CostFunction* m = members_[j];
     const int d = m->num_residuals();

@@ -273,6 +273,14 @@ StatusOr<std::vector<PlannedPass>> SearchPatternPasses(const SearchPattern& patt
   return passes;
 }
 
+std::optional<int> PassIndex(const std::string& id) {
+  // At most 8 digits: no overflow of an int.
+  if (id.size() < 2 || id.size() > 9 || id[0] != 'p' ||
+      id.find_first_not_of("0123456789", 1) != std::string::npos)
+    return std::nullopt;
+  return std::stoi(id.substr(1));
+}
+
 Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool, PassCell* cell,
                  Session* session, int first_index,
                  const std::function<Status(const Session&)>& after_pass) {

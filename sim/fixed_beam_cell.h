@@ -145,6 +145,9 @@ StatusOr<std::vector<PlannedPass>> SearchPatternPasses(const SearchPattern& patt
                                                        const Pose& base_from_sensor,
                                                        const Eigen::Vector3d& tcp_in_flange);
 
+// k of an observation id "p<k>" (RunPasses' names), none for another id.
+std::optional<int> PassIndex(const std::string& id);
+
 // Runs `passes` on `cell` in order; appends to `session` one observation per
 // pass that met a beam: id "p<k>" with k = first_index + the pass's index,
 // tool `tool`, stage, edges, base_from_flange the first edge's flange,
