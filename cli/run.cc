@@ -31,6 +31,7 @@
 #include "estimator/estimate.h"
 #include "locate/locate.h"
 #include "motions/check_plan.h"
+#include "motions/fixed_beam_plan.h"
 #include "motions/fixed_beam_run.h"
 #include "motions/procedure.h"
 #include "sim/fixed_beam_cell.h"
@@ -406,16 +407,50 @@ Status AfterPass(const std::string& id, size_t logged_before, const Session& so_
   return Status::Ok();
 }
 
-// The planner's adaptive run from the nominal cell (motions/fixed_beam_run.h),
-// each pass saved as it is done; a resumed run keeps the logged passes.
-Status RunPlannedPasses(const Pose& nominal_sensor, const Eigen::Vector3d& nominal_tcp,
-                        DriverCell* cell, Session* session) {
+// The cell as the run knows it: the session's sensor at the nominal pose,
+// its first tool at the nominal offset.
+Scenario NominalCell(const Session& session, const Pose& sensor, const Eigen::Vector3d& tcp) {
   Scenario nominal;
   nominal.name = "nominal";
-  nominal.sensor = session->sensor;
-  nominal.base_from_sensor = nominal_sensor;
-  const Tool& tool = session->tools.front();
-  nominal.tools = {ToolTruth{tool.name, tool.radius, nominal_tcp, tool.offset.has_value()}};
+  nominal.sensor = session.sensor;
+  nominal.base_from_sensor = sensor;
+  const Tool& tool = session.tools.front();
+  nominal.tools = {ToolTruth{tool.name, tool.radius, tcp, tool.offset.has_value()}};
+  return nominal;
+}
+
+// The logged passes are the laid-out ones: each logged p<k> of a pass k of
+// `passes` has its flange orientation, its direction and its speed. A log
+// resumed with another --plan, --speed-mm-s or --estimate-latency would
+// otherwise count as run passes that never were.
+Status CheckLoggedLayout(const std::vector<PlannedPass>& passes, const Session& session) {
+  for (size_t i = 0; i < session.observations.size(); ++i) {
+    const Observation& o = session.observations[i];
+    const std::optional<int> k = PassIndex(o.id);
+    if (!k || *k >= static_cast<int>(passes.size()) || o.edges.empty()) continue;
+    const PlannedPass& pass = passes[*k];
+    const Edge& e = o.edges.front();
+    const Eigen::Vector3d direction = (pass.to.translation - pass.from.translation).normalized();
+    const Eigen::Vector3d v = e.flange_velocity.value_or(Eigen::Vector3d::Zero());
+    if (e.base_from_flange &&
+        RotationErrorDeg(e.base_from_flange->rotation, pass.from.rotation) <=
+            protocol::kPassTurnToleranceDeg &&
+        v.dot(direction) >= std::cos(protocol::kPassVelocityAngleDeg * kDegToRad) * v.norm() &&
+        v.norm() <= protocol::kPassSpeedRange[1] * pass.speed_mm_s &&
+        v.norm() >= protocol::kPassSpeedRange[0] * pass.speed_mm_s)
+      continue;
+    return Status::InvalidInput(
+        FLAGS_session + ": observations[" + std::to_string(i) + "] (id \"" + o.id +
+        "\"): not the pass " + o.id +
+        " of this plan (its flange orientation, direction or speed differ): resume a run with "
+        "the --plan, --speed-mm-s and --estimate-latency it was started with");
+  }
+  return Status::Ok();
+}
+
+// The planner's adaptive run from the nominal cell (motions/fixed_beam_run.h),
+// each pass saved as it is done; a resumed run keeps the logged passes.
+Status RunPlannedPasses(const Scenario& nominal, DriverCell* cell, Session* session) {
   size_t before = session->observations.size();
   const auto after_pass = [&](const Session& so_far) {
     const std::string id = so_far.observations.size() > before ? so_far.observations.back().id
@@ -481,12 +516,18 @@ int RunFixedBeam(RunSetup* setup) {
   StatusOr<Pose> sensor = NominalSensor(session, (*cell)->hello().flange, *tcp);
   if (!sensor.ok()) return Fail(sensor.status());
   const bool planned = setup->options.plan == PlanKind::kMinimal;
-  StatusOr<std::vector<PlannedPass>> passes = std::vector<PlannedPass>();
-  if (!planned) passes = StandardPasses(session.sensor, *sensor, *tcp);
+  const Scenario nominal = NominalCell(session, *sensor, *tcp);
+  // The standard pattern's passes, or the planner's seed (the passes after
+  // it are planned as the run goes).
+  StatusOr<std::vector<PlannedPass>> passes = planned
+                                                  ? FixedBeamSeedPasses(PlannerOptions(), nominal)
+                                                  : StandardPasses(session.sensor, *sensor, *tcp);
   if (!passes.ok()) return Fail(passes.status());
   const size_t most = planned ? static_cast<size_t>(PlannerOptions().max_passes) : passes->size();
   StatusOr<std::set<std::string>> logged = LoggedPasses(session, tool.name, most);
   if (!logged.ok()) return Fail(logged.status());
+  const Status layout = CheckLoggedLayout(*passes, session);
+  if (!layout.ok()) return Fail(layout);
   if (first_start) {
     // Before the first pass, so that a resumed run lays out the same passes.
     if (!session.nominal) session.nominal = Nominal();
@@ -494,11 +535,11 @@ int RunFixedBeam(RunSetup* setup) {
     const Status saved = WriteSessionFile(session, FLAGS_session);
     if (!saved.ok()) return Fail(Status::Failed("cannot save the run log: " + saved.message()));
   }
-  Progress() << (planned ? std::string("planned passes")
+  Progress() << (planned ? std::to_string(passes->size()) + " seed passes and those planned"
                          : std::to_string(passes->size()) + " passes")
              << ", " << logged->size() << " in " << FLAGS_session << std::endl;
   const Status run = planned
-                         ? RunPlannedPasses(*sensor, *tcp, cell->get(), &session)
+                         ? RunPlannedPasses(nominal, cell->get(), &session)
                          : RunFixedBeamPasses(*passes, tool.name, *logged, cell->get(), &session);
   const std::string last = (*cell)->last_request();
   cell->reset();  // Bye, and the driver process reaped.

@@ -317,6 +317,23 @@ TEST_F(FixedBeamRunTest, MinimalPlanRunsFewerPassesAndResumes) {
         << i;
 }
 
+// A log resumed with another plan, or with the latency planned for where
+// it was not: its passes are not the plan's (exit 2 after hello, before any
+// pass), instead of counting as run the passes the ids name.
+TEST_F(FixedBeamRunTest, AResumeWithAnotherPlanIsRefused) {
+  const std::string paper = Header("paper.json");
+  ASSERT_EQ(Run(paper, Driver("--fail-after=6")).exit_code, 1);
+  CommandOutput r = Run(paper, Driver(), "--plan=minimal");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("not the pass p1 of this plan"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("\"op\":\"pass\""), std::string::npos) << r.out;
+  const std::string minimal = Header("minimal.json");
+  ASSERT_EQ(Run(minimal, Driver("--fail-after=6"), "--plan=minimal").exit_code, 1);
+  r = Run(minimal, Driver(), "--plan=minimal --estimate-latency");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("resume a run with the --plan"), std::string::npos) << r.err;
+}
+
 // A reference tool (tools.pin.offset, no nominal): the passes are aimed with
 // its offset and the estimate holds it fixed.
 TEST_F(FixedBeamRunTest, AReferenceToolAimsThePassesAndIsHeldFixed) {
