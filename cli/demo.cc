@@ -119,38 +119,13 @@ class ComparisonTable {
   std::vector<StatusOr<CalibrationResult>> results_;
 };
 
-Status InRange(const char* flag, double v, double min, double max, const char* unit) {
-  if (v > min && v <= max) return Status::Ok();
-  return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) + " is not in (" +
-                              FormatNumber("%g", min) + ", " + FormatNumber("%g", max) + "] " +
-                              unit);
-}
-
-// The flags demo takes only with --device=fixed-beam.
-Status RefuseFixedBeamFlags() {
-  for (const char* name : {"speed_mm_s", "latency_ms"}) {
-    gflags::CommandLineFlagInfo info;
-    if (gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default) {
-      std::string flag = name;
-      for (char& c : flag)
-        if (c == '_') c = '-';
-      return Status::InvalidInput("--" + flag + " is for demo --device=fixed-beam");
-    }
-  }
-  return Status::Ok();
-}
-
 // The fork cell, its search pattern at --speed-mm-s with --latency-ms (not
 // declared in the session) and a latch jitter that puts --sigma-edge along
 // the path: classic, joint, and joint estimating the latency.
 int RunDemoFixedBeam() {
   for (const Status& s :
-       {InRange("--sigma-edge", FLAGS_sigma_edge, 0.0, 1.0, "mm"),
-        InRange("--speed-mm-s", FLAGS_speed_mm_s, 0.0, 2000.0, "mm/s"),
-        FLAGS_latency_ms >= 0.0 && FLAGS_latency_ms <= 1000.0
-            ? Status::Ok()
-            : Status::InvalidInput("--latency-ms: " + FormatNumber("%g", FLAGS_latency_ms) +
-                                   " is not in [0, 1000] ms")})
+       {InRange("--sigma-edge", FLAGS_sigma_edge, 0.0, 1.0, "mm", true), CheckPassSpeed(),
+        InRange("--latency-ms", FLAGS_latency_ms, 0.0, 1000.0, "ms")})
     if (!s.ok()) return Fail(s);
   FixedBeamTrialOptions trial;
   trial.speed_mm_s = FLAGS_speed_mm_s;
@@ -203,7 +178,8 @@ int RunDemo() {
   if (FLAGS_device != "actuated")
     return Fail(Status::InvalidInput("--device: \"" + FLAGS_device +
                                      "\" is not one of actuated, fixed-beam"));
-  const Status refused = RefuseFixedBeamFlags();
+  const Status refused =
+      RefuseGiven({"speed_mm_s", "latency_ms"}, "is for demo --device=fixed-beam");
   if (!refused.ok()) return Fail(refused);
   // The paper's scenario and sequence (demo takes only --seed and
   // --sigma-edge; the other simulation flags keep their defaults).

@@ -1,5 +1,7 @@
 #include "cli/flags.h"
 
+#include "core/text.h"
+
 DEFINE_string(session, "", "Session file.");
 DEFINE_string(out, "",
               "Output file, '-' for standard output. Written atomically (never half), "
@@ -73,3 +75,35 @@ DEFINE_string(tool_shift, "0,0,0",
 DEFINE_string(sensor_shift, "0,0,0",
               "simulate --plan=check, sim-driver: the sensor's shift DX,DY,DZ in {B}, mm.");
 DEFINE_string(reports, "", "Folder of one cell's calibrations and check reports (history).");
+
+namespace beamcal::cli {
+
+bool FlagGiven(const char* name) {
+  gflags::CommandLineFlagInfo info;
+  return gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default;
+}
+
+Status RefuseGiven(std::initializer_list<const char*> names, const std::string& why) {
+  for (const char* name : names) {
+    if (!FlagGiven(name)) continue;
+    std::string flag = name;
+    for (char& c : flag)
+      if (c == '_') c = '-';
+    return Status::InvalidInput("--" + flag + " " + why);
+  }
+  return Status::Ok();
+}
+
+Status InRange(const char* flag, double v, double min, double max, const char* unit,
+               bool open_min) {
+  if ((open_min ? v > min : v >= min) && v <= max) return Status::Ok();
+  return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) + " is not in " +
+                              (open_min ? "(" : "[") + FormatNumber("%g", min) + ", " +
+                              FormatNumber("%g", max) + "] " + unit);
+}
+
+Status CheckPassSpeed() {
+  return InRange("--speed-mm-s", FLAGS_speed_mm_s, 0.0, 2000.0, "mm/s", true);
+}
+
+}  // namespace beamcal::cli

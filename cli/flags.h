@@ -2,6 +2,10 @@
 #ifndef BEAMCAL_CLI_FLAGS_H_
 #define BEAMCAL_CLI_FLAGS_H_
 
+#include <initializer_list>
+#include <string>
+
+#include "core/status.h"
 #include "gflags/gflags.h"
 
 DECLARE_string(session);
@@ -43,5 +47,24 @@ DECLARE_string(update);
 DECLARE_string(tool_shift);
 DECLARE_string(sensor_shift);
 DECLARE_string(reports);
+
+namespace beamcal::cli {
+
+// Whether the command line gave flag `name` (gflags' spelling, with '_').
+bool FlagGiven(const char* name);
+
+// InvalidInput naming the first of `names` the command line gave, as
+// "--name" (with '-') followed by `why`; Ok when it gave none.
+Status RefuseGiven(std::initializer_list<const char*> names, const std::string& why);
+
+// InvalidInput "--flag: v is not in [min, max] unit" unless min <= v <= max
+// ((min, max] with open_min).
+Status InRange(const char* flag, double v, double min, double max, const char* unit,
+               bool open_min = false);
+
+// --speed-mm-s, the pass speed of a fixed-beam unit: (0, 2000] mm/s.
+Status CheckPassSpeed();
+
+}  // namespace beamcal::cli
 
 #endif  // BEAMCAL_CLI_FLAGS_H_

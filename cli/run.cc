@@ -211,11 +211,7 @@ Status PrepareFixedBeam(PlanKind plan, const Session& session) {
     return Status::InvalidInput(FLAGS_session +
                                 ": sensor.sigma_edge: missing; --plan=minimal plans the passes "
                                 "for the declared noise of a latched edge (mm along the path)");
-  gflags::CommandLineFlagInfo info;
-  if (gflags::GetCommandLineFlagInfo("target_mm", &info) && !info.is_default &&
-      !(FLAGS_target_mm >= 1e-4 && FLAGS_target_mm <= 10.0))
-    return Status::InvalidInput("--target-mm: " + FormatNumber("%g", FLAGS_target_mm) +
-                                " is not in [0.0001, 10] mm");
+  if (FlagGiven("target_mm")) return InRange("--target-mm", FLAGS_target_mm, 1e-4, 10.0, "mm");
   return Status::Ok();
 }
 
@@ -242,9 +238,7 @@ Status Prepare(RunSetup* setup) {
       return Status::InvalidInput(FLAGS_session +
                                   ": a fixed-beam unit (a sensor without travel) has no check plan "
                                   "yet: --plan=paper or minimal");
-    if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
-      return Status::InvalidInput("--speed-mm-s: " + std::to_string(FLAGS_speed_mm_s) +
-                                  " is not in (0, 2000] mm/s");
+    BEAMCAL_RETURN_IF_ERROR(CheckPassSpeed());
     return PrepareFixedBeam(setup->options.plan, setup->session);
   }
   SensorSpec& sensor = setup->session.sensor;
@@ -329,9 +323,7 @@ FixedBeamPlanOptions PlannerOptions() {
   FixedBeamPlanOptions options;
   options.speed_mm_s = FLAGS_speed_mm_s;
   options.estimate_latency = FLAGS_estimate_latency;
-  gflags::CommandLineFlagInfo info;
-  if (gflags::GetCommandLineFlagInfo("target_mm", &info) && !info.is_default)
-    options.target_mm = FLAGS_target_mm;
+  if (FlagGiven("target_mm")) options.target_mm = FLAGS_target_mm;
   return options;
 }
 

@@ -134,8 +134,7 @@ Nominal DrawingNominal(const Scenario& scenario) {
 
 // --device=fixed-beam: the fork unit behind `pass`.
 int RunFixedBeamDriver(CellServerOptions server, int port) {
-  gflags::CommandLineFlagInfo info;
-  if (gflags::GetCommandLineFlagInfo("capabilities", &info) && !info.is_default)
+  if (FlagGiven("capabilities"))
     return Fail(Status::InvalidInput("--capabilities: a fixed-beam unit offers pass only"));
   StatusOr<FixedBeamRun> run = FixedBeamRunFromFlags();
   if (!run.ok()) return Fail(run.status());

@@ -21,33 +21,12 @@
 namespace beamcal::cli {
 namespace {
 
-Status InRange(const char* flag, double v, double min, double max, const char* unit) {
-  if (v >= min && v <= max) return Status::Ok();
-  return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) + " is not in [" +
-                              FormatNumber("%g", min) + ", " + FormatNumber("%g", max) + "] " +
-                              unit);
-}
-
 // The actuated sensor's flags that mean nothing for a fixed-beam unit.
 Status RefuseActuatedFlags() {
-  for (const char* name : {"two_way", "spurious", "robot_mm", "robot_deg", "calibration",
-                           "tool_shift", "sensor_shift"}) {
-    gflags::CommandLineFlagInfo info;
-    if (gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default) {
-      std::string flag = name;
-      for (char& c : flag)
-        if (c == '_') c = '-';
-      return Status::InvalidInput("--" + flag +
-                                  " is for the actuated sensor, not --device=fixed-beam (its "
-                                  "noise: --jitter-ms, --path-mm)");
-    }
-  }
-  return Status::Ok();
-}
-
-bool FlagGiven(const char* name) {
-  gflags::CommandLineFlagInfo info;
-  return gflags::GetCommandLineFlagInfo(name, &info) && !info.is_default;
+  return RefuseGiven(
+      {"two_way", "spurious", "robot_mm", "robot_deg", "calibration", "tool_shift", "sensor_shift"},
+      "is for the actuated sensor, not --device=fixed-beam (its noise: "
+      "--jitter-ms, --path-mm)");
 }
 
 }  // namespace
@@ -68,9 +47,7 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
                                     RobotNoise::kMaxSigmaMm, "mm (or 0)"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--fork-beams", FLAGS_fork_beams, 2, 8, "beams"));
   BEAMCAL_RETURN_IF_ERROR(InRange("--fork-gap-mm", FLAGS_fork_gap_mm, 0.0, 50.0, "mm"));
-  if (!(FLAGS_speed_mm_s > 0.0 && FLAGS_speed_mm_s <= 2000.0))
-    return Status::InvalidInput("--speed-mm-s: " + FormatNumber("%g", FLAGS_speed_mm_s) +
-                                " is not in (0, 2000] mm/s");
+  BEAMCAL_RETURN_IF_ERROR(CheckPassSpeed());
   if (!(FLAGS_fork_angle_deg > 0.0 && FLAGS_fork_angle_deg < 180.0))
     return Status::InvalidInput("--fork-angle-deg: " + FormatNumber("%g", FLAGS_fork_angle_deg) +
                                 " is not in (0, 180) deg");
