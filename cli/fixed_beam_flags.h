@@ -29,6 +29,11 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags();
 // The fork cell of --scenario: paper the set fork, random one drawn from `rng`.
 Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng);
 
+// The fixed-beam planner's targets from the flags: --target-mm (the p95 of
+// |dt|, 0.05 mm unless given; in [1e-4, 10] mm), --sensor-rot-sigma-deg and
+// --sensor-p-sigma-mm (0: none; else in [1e-4, 10]).
+Status PlannerTargetsFromFlags(FixedBeamPlanOptions* plan);
+
 // The path noise is the robot's repeatability at each latch, a shift of the
 // latched position alone: the session declares it as robot.sigma_p (none
 // for 0).

@@ -30,6 +30,12 @@ DEFINE_uint64(seed, 1, "Seed of the random generator.");
 DEFINE_double(sigma_edge, 0.01, "1-sigma of one edge position, mm (0: noise-free).");
 DEFINE_double(target_mm, 0.02,
               "Target 1-sigma precision of the tool offset for --plan=minimal, mm.");
+DEFINE_double(sensor_rot_sigma_deg, 0.0,
+              "Fixed-beam --plan=minimal: plan until the sensor rotation's 1-sigma is at most "
+              "this too, deg (0: no sensor target).");
+DEFINE_double(sensor_p_sigma_mm, 0.0,
+              "Fixed-beam --plan=minimal: plan until the sensor position's 1-sigma per axis of "
+              "{B} is at most this too, mm (0: no sensor target).");
 DEFINE_int32(trials, 100, "Monte Carlo trials per scenario.");
 DEFINE_bool(plots, true, "Draw PNG plots with gnuplot (bench).");
 DEFINE_bool(two_way, false,

@@ -23,6 +23,8 @@ DECLARE_double(robot_mm);
 DECLARE_double(robot_deg);
 DECLARE_double(sigma_edge);
 DECLARE_double(target_mm);
+DECLARE_double(sensor_rot_sigma_deg);
+DECLARE_double(sensor_p_sigma_mm);
 DECLARE_int32(trials);
 DECLARE_bool(plots);
 DECLARE_bool(two_way);

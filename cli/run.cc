@@ -18,6 +18,7 @@
 
 #include "cli/check_flags.h"
 #include "cli/commands.h"
+#include "cli/fixed_beam_flags.h"
 #include "cli/flags.h"
 #include "cli/format_util.h"
 #include "cli/output.h"
@@ -211,8 +212,8 @@ Status PrepareFixedBeam(PlanKind plan, const Session& session) {
     return Status::InvalidInput(FLAGS_session +
                                 ": sensor.sigma_edge: missing; --plan=minimal plans the passes "
                                 "for the declared noise of a latched edge (mm along the path)");
-  if (FlagGiven("target_mm")) return InRange("--target-mm", FLAGS_target_mm, 1e-4, 10.0, "mm");
-  return Status::Ok();
+  FixedBeamPlanOptions targets;
+  return PlannerTargetsFromFlags(&targets);
 }
 
 // The checks before the driver starts: flags, --out, the log's header.
@@ -241,6 +242,8 @@ Status Prepare(RunSetup* setup) {
     BEAMCAL_RETURN_IF_ERROR(CheckPassSpeed());
     return PrepareFixedBeam(setup->options.plan, setup->session);
   }
+  BEAMCAL_RETURN_IF_ERROR(RefuseGiven({"speed_mm_s", "sensor_rot_sigma_deg", "sensor_p_sigma_mm"},
+                                      "is for a fixed-beam unit (a sensor without travel)"));
   SensorSpec& sensor = setup->session.sensor;
   if (!sensor.sigma_tcp && !sensor.sigma_tcp_xyz) {
     if (sensor.sigma_edge) {
@@ -323,7 +326,8 @@ FixedBeamPlanOptions PlannerOptions() {
   FixedBeamPlanOptions options;
   options.speed_mm_s = FLAGS_speed_mm_s;
   options.estimate_latency = FLAGS_estimate_latency;
-  if (FlagGiven("target_mm")) options.target_mm = FLAGS_target_mm;
+  // Checked in PrepareFixedBeam.
+  static_cast<void>(PlannerTargetsFromFlags(&options));
   return options;
 }
 

@@ -83,6 +83,11 @@ int RunSimulate() {
   if (FLAGS_device != "actuated")
     return Fail(Status::InvalidInput("--device: \"" + FLAGS_device +
                                      "\" is not one of actuated, fixed-beam"));
+  const Status fixed_beam_only =
+      RefuseGiven({"speed_mm_s", "jitter_ms", "path_mm", "fork_beams", "fork_angle_deg",
+                   "fork_gap_mm", "sensor_rot_sigma_deg", "sensor_p_sigma_mm"},
+                  "is for --device=fixed-beam");
+  if (!fixed_beam_only.ok()) return Fail(fixed_beam_only);
   if (FLAGS_plan == "check") return RunSimulateCheck();
   StatusOr<SimulationOptions> options = OptionsWritingTo("simulate", "session");
   if (!options.ok()) return Fail(options.status());

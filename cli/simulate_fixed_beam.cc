@@ -66,20 +66,34 @@ StatusOr<FixedBeamRun> FixedBeamRunFromFlags() {
     return Status::InvalidInput("--plan: \"" + FLAGS_plan +
                                 "\" is not one of standard, minimal for --device=fixed-beam");
   run.minimal = FLAGS_plan == "minimal";
-  if (!run.minimal && (FlagGiven("target_mm") || FlagGiven("estimate_latency")))
-    return Status::InvalidInput(
-        "--target-mm and --estimate-latency plan the passes: they need --plan=minimal");
+  if (!run.minimal)
+    BEAMCAL_RETURN_IF_ERROR(
+        RefuseGiven({"target_mm", "estimate_latency", "sensor_rot_sigma_deg", "sensor_p_sigma_mm"},
+                    "plans the passes: it needs --plan=minimal"));
   run.plan.speed_mm_s = FLAGS_speed_mm_s;
   run.plan.estimate_latency = FLAGS_estimate_latency;
-  // The fixed-beam target is the p95 of |dt| (issue 15: 0.05 mm).
-  if (FlagGiven("target_mm")) {
-    BEAMCAL_RETURN_IF_ERROR(InRange("--target-mm", FLAGS_target_mm, 1e-4, 10.0, "mm"));
-    run.plan.target_mm = FLAGS_target_mm;
-  }
+  BEAMCAL_RETURN_IF_ERROR(PlannerTargetsFromFlags(&run.plan));
   if (run.minimal && FLAGS_sigma_edge == 0.0)
     return Status::InvalidInput(
         "--plan=minimal plans for the declared --sigma-edge: give one above 0");
   return run;
+}
+
+Status PlannerTargetsFromFlags(FixedBeamPlanOptions* plan) {
+  // The fixed-beam target is the p95 of |dt| (issue 15: 0.05 mm).
+  if (FlagGiven("target_mm")) {
+    BEAMCAL_RETURN_IF_ERROR(InRange("--target-mm", FLAGS_target_mm, 1e-4, 10.0, "mm"));
+    plan->target_mm = FLAGS_target_mm;
+  }
+  if (FLAGS_sensor_rot_sigma_deg != 0.0)
+    BEAMCAL_RETURN_IF_ERROR(
+        InRange("--sensor-rot-sigma-deg", FLAGS_sensor_rot_sigma_deg, 1e-4, 10.0, "deg (or 0)"));
+  if (FLAGS_sensor_p_sigma_mm != 0.0)
+    BEAMCAL_RETURN_IF_ERROR(
+        InRange("--sensor-p-sigma-mm", FLAGS_sensor_p_sigma_mm, 1e-4, 10.0, "mm (or 0)"));
+  plan->sensor_rotation_sigma_deg = FLAGS_sensor_rot_sigma_deg;
+  plan->sensor_position_sigma_mm = FLAGS_sensor_p_sigma_mm;
+  return Status::Ok();
 }
 
 void DeclarePathNoise(const FixedBeamRun& run, Session* session) {

@@ -86,6 +86,38 @@ TEST_F(FixedBeamCliTest, DemoRefusesTheFixedBeamFlagsWithoutTheDevice) {
   EXPECT_EQ(RunBeamcal("demo --device=fixed").exit_code, 2);
 }
 
+// Sensor targets as well as the tool's: the planner adds passes until its
+// estimate's own covariance meets them, so the estimate of what it wrote
+// (noise-free, its covariance at the declared sigma_edge) has sensor sigmas
+// within them.
+TEST_F(FixedBeamCliTest, MinimalPlanWithSensorTargetsMeetsThem) {
+  const std::string tool_only = dir_ + "/tool.json", both = dir_ + "/both.json";
+  const std::string common =
+      "simulate --device=fixed-beam --scenario=random --seed=3 --plan=minimal --jitter-ms=0 ";
+  ASSERT_EQ(RunBeamcal(common + "--out=" + tool_only).exit_code, 0);
+  const CommandOutput r =
+      RunBeamcal(common + "--sensor-rot-sigma-deg=0.05 --sensor-p-sigma-mm=0.01 --out=" + both);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const StatusOr<Session> a = ReadSessionFile(tool_only);
+  const StatusOr<Session> b = ReadSessionFile(both);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT(b->observations.size(), a->observations.size());
+  const std::string result = dir_ + "/result.json";
+  ASSERT_EQ(RunBeamcal("estimate --session=" + both + " --out=" + result).exit_code, 0);
+  const StatusOr<CalibrationResult> e = ReadResultFile(result);
+  ASSERT_TRUE(e.ok()) << e.status().message();
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(e->sensor_rot_sigma_deg[i] && e->sensor_p_sigma[i]);
+    EXPECT_LE(*e->sensor_rot_sigma_deg[i], 0.05) << i;
+    EXPECT_LE(*e->sensor_p_sigma[i], 0.01) << i;
+  }
+  // Not without the planner, nor for the actuated sensor.
+  EXPECT_EQ(
+      RunBeamcal("simulate --device=fixed-beam --sensor-p-sigma-mm=0.01 --out=" + both).exit_code,
+      2);
+  EXPECT_EQ(RunBeamcal("simulate --sensor-p-sigma-mm=0.01 --out=" + both).exit_code, 2);
+}
+
 // The planner's passes: fewer than the standard pattern's 36, noise-free
 // (--jitter-ms=0), so the estimate of what it wrote is the cell exactly,
 // and it reports the precision it reached.
