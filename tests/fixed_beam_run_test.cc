@@ -29,11 +29,8 @@ std::string Driver(const std::string& extra = "") {
          (extra.empty() ? "" : " " + extra);
 }
 
-class FixedBeamRunTest : public ::testing::Test {
+class FixedBeamRunTest : public RunLogTest {
  protected:
-  void SetUp() override { dir_ = MakeTempDir(); }
-  std::string Path(const std::string& name) const { return dir_ + "/" + name; }
-
   // A fresh run log: the fork's header with its nominal tool offset.
   std::string Header(const std::string& name) {
     const std::string log = Path(name);
@@ -41,21 +38,7 @@ class FixedBeamRunTest : public ::testing::Test {
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return log;
   }
-
-  CommandOutput Run(const std::string& log, const std::string& driver,
-                    const std::string& extra = "") {
-    return RunBeamcal("run --session=" + log + " '--driver=" + driver +
-                      "' --out=" + Path("result.json") + " " + extra);
-  }
-
-  std::string dir_;
 };
-
-std::vector<Observation> Observations(const std::string& path) {
-  StatusOr<Session> s = ReadSessionFile(path);
-  EXPECT_TRUE(s.ok()) << s.status().message();
-  return s.ok() ? s->observations : std::vector<Observation>();
-}
 
 // The search pattern: 4 orientations x (2 depths x 2 offsets x 2 ways + a
 // tip pass) = 36 passes; hello + 36 passes + bye = 38 requests.
@@ -195,9 +178,7 @@ TEST_F(FixedBeamRunTest, BadPassAnswersStopTheRunNamingTheRequestAndTheField) {
     EXPECT_EQ(r.exit_code, 1) << r.err;
     EXPECT_NE(r.err.find(c.expected), std::string::npos) << r.err;
     EXPECT_EQ(r.err.find("nan"), std::string::npos) << r.err;
-    const std::vector<Observation> saved = Observations(log);
-    ASSERT_LE(saved.size(), reference.size());
-    for (size_t i = 0; i < saved.size(); ++i) EXPECT_EQ(saved[i].id, reference[i].id);
+    ExpectLoggedPrefix(log, reference);
   }
 }
 

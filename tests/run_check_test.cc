@@ -32,12 +32,6 @@ std::string Driver(const std::string& extra = "") {
          (extra.empty() ? "" : " " + extra);
 }
 
-std::vector<Observation> Observations(const std::string& path) {
-  StatusOr<Session> s = ReadSessionFile(path);
-  EXPECT_TRUE(s.ok()) << s.status().message();
-  return s.ok() ? s->observations : std::vector<Observation>();
-}
-
 class RunCheckTest : public CalibratedCellTest {
  protected:
   // A fresh run log: the header of the cell as sim-driver makes it.
@@ -220,9 +214,7 @@ TEST_F(RunCheckTest, BadAnswersStopTheCheckNamingTheRequest) {
     EXPECT_NE(r.err.find(c.expected), std::string::npos) << r.err;
     EXPECT_EQ(r.err.find("nan"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(Path(report)));
-    const std::vector<Observation> saved = Observations(log);
-    ASSERT_LE(saved.size(), reference.size());
-    for (size_t i = 0; i < saved.size(); ++i) EXPECT_EQ(saved[i].id, reference[i].id);
+    ExpectLoggedPrefix(log, reference);
   }
 }
 

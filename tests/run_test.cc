@@ -31,11 +31,8 @@ std::string Driver(const std::string& extra = "", const std::string& scenario = 
          (extra.empty() ? "" : " " + extra);
 }
 
-class RunTest : public ::testing::Test {
+class RunTest : public RunLogTest {
  protected:
-  void SetUp() override { dir_ = MakeTempDir(); }
-  std::string Path(const std::string& name) const { return dir_ + "/" + name; }
-
   // A fresh run log: the cell header sim-driver writes.
   std::string Header(const std::string& name, const std::string& scenario = "paper", int seed = 3,
                      const std::string& extra = "") {
@@ -46,22 +43,7 @@ class RunTest : public ::testing::Test {
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return log;
   }
-
-  CommandOutput Run(const std::string& log, const std::string& driver,
-                    const std::string& extra = "") {
-    return RunBeamcal("run --session=" + log + " '--driver=" + driver +
-                      "' --out=" + Path("result.json") + " " + extra);
-  }
-
-  std::string dir_;
 };
-
-// The observations of a session file; a failed test if it does not read.
-std::vector<Observation> Observations(const std::string& path) {
-  StatusOr<Session> s = ReadSessionFile(path);
-  EXPECT_TRUE(s.ok()) << s.status().message();
-  return s.ok() ? s->observations : std::vector<Observation>();
-}
 
 TEST_F(RunTest, WritesTheSessionOfSimulateOverExecAndTcp) {
   for (const std::string plan : {"paper", "minimal"}) {
@@ -213,9 +195,7 @@ TEST_F(RunTest, BadAnswersStopTheRunNamingTheRequestAndLoseNothing) {
         << r.err;
     EXPECT_NE(r.err.find(c.expected), std::string::npos) << r.err;
     EXPECT_EQ(r.err.find("nan"), std::string::npos) << r.err;
-    const std::vector<Observation> saved = Observations(log);
-    ASSERT_LE(saved.size(), reference.size());
-    for (size_t i = 0; i < saved.size(); ++i) EXPECT_EQ(saved[i].id, reference[i].id);
+    ExpectLoggedPrefix(log, reference);
   }
 }
 
