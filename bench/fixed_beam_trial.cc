@@ -18,13 +18,23 @@ Scenario RandomFixedBeamCell(double sigma_edge, std::mt19937_64* rng) {
   return RandomForkScenario(fork, rng);
 }
 
+namespace {
+
+// The cell's noise and latency of `options`.
+FixedBeamCellOptions CellOptions(const FixedBeamTrialOptions& options) {
+  FixedBeamCellOptions cell;
+  cell.latency_ms = options.latency_ms;
+  cell.jitter_ms = options.jitter_ms;
+  cell.path_mm = options.path_mm;
+  return cell;
+}
+
+}  // namespace
+
 StatusOr<TrialSession> FixedBeamSearch(const Scenario& cell, const FixedBeamTrialOptions& options,
                                        std::mt19937_64* rng) {
-  FixedBeamCellOptions cell_options;
-  cell_options.latency_ms = options.latency_ms;
-  cell_options.jitter_ms = options.jitter_ms;
-  cell_options.path_mm = options.path_mm;
-  StatusOr<std::unique_ptr<FixedBeamCell>> unit = FixedBeamCell::Create(cell, cell_options, rng);
+  StatusOr<std::unique_ptr<FixedBeamCell>> unit =
+      FixedBeamCell::Create(cell, CellOptions(options), rng);
   if (!unit.ok()) return unit.status();
   SearchPattern pattern;
   pattern.speeds_mm_s = {options.speed_mm_s};
@@ -32,7 +42,6 @@ StatusOr<TrialSession> FixedBeamSearch(const Scenario& cell, const FixedBeamTria
   if (!session.ok()) return session.status();
   TrialSession trial;
   trial.session = std::move(*session);
-  if (options.path_mm > 0.0) trial.session.robot = RobotNoise{options.path_mm, 0.0};
   trial.robot_poses = static_cast<int>(trial.session.observations.size());
   trial.cycle_time_s = (*unit)->ElapsedSeconds();
   trial.latency_ms = options.latency_ms;
@@ -57,34 +66,36 @@ Scenario PerturbedNominal(const Scenario& truth, std::mt19937_64* rng) {
   return nominal;
 }
 
-StatusOr<TrialSession> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
-                                        std::mt19937_64* rng) {
+StatusOr<PlannedTrial> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
+                                        const FixedBeamPlanOptions& plan, std::mt19937_64* rng) {
   const Scenario nominal = PerturbedNominal(cell, rng);
-  FixedBeamCellOptions cell_options;
-  cell_options.latency_ms = options.latency_ms;
-  cell_options.jitter_ms = options.jitter_ms;
-  StatusOr<std::unique_ptr<FixedBeamCell>> unit = FixedBeamCell::Create(cell, cell_options, rng);
+  StatusOr<std::unique_ptr<FixedBeamCell>> unit =
+      FixedBeamCell::Create(cell, CellOptions(options), rng);
   if (!unit.ok()) return unit.status();
-  FixedBeamPlanOptions plan;
-  plan.speed_mm_s = options.speed_mm_s;
-  plan.estimate_latency = options.latency_ms > 0.0;
-  TrialSession trial;
+  PlannedTrial out;
+  TrialSession& trial = out.trial;
   trial.session = cell.SessionSkeleton();
   trial.session.observations.clear();
-  const StatusOr<FixedBeamPlanRun> run =
-      RunFixedBeamPlan(plan, nominal, unit->get(), &trial.session);
+  DeclarePathNoise(CellOptions(options), &trial.session);
+  StatusOr<FixedBeamPlanRun> run = RunFixedBeamPlan(plan, nominal, unit->get(), &trial.session);
   if (!run.ok()) return run.status();
-  trial.robot_poses = run->passes;
-  trial.cycle_time_s = run->cycle_time_s;
+  out.run = std::move(*run);
+  trial.robot_poses = out.run.passes;
+  trial.cycle_time_s = out.run.cycle_time_s;
   trial.latency_ms = options.latency_ms;
-  return trial;
+  return out;
 }
 
 StatusOr<TrialSession> SimulateFixedBeamPlanTrial(const FixedBeamTrialOptions& options,
                                                   uint64_t seed) {
   std::mt19937_64 rng(seed);
   const Scenario cell = RandomFixedBeamCell(options.SigmaEdgeMm(), &rng);
-  return FixedBeamPlanned(cell, options, &rng);
+  FixedBeamPlanOptions plan;
+  plan.speed_mm_s = options.speed_mm_s;
+  plan.estimate_latency = options.latency_ms > 0.0;
+  StatusOr<PlannedTrial> planned = FixedBeamPlanned(cell, options, plan, &rng);
+  if (!planned.ok()) return planned.status();
+  return std::move(planned->trial);
 }
 
 }  // namespace beamcal

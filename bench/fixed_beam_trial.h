@@ -9,6 +9,7 @@
 
 #include "bench/monte_carlo.h"
 #include "core/status.h"
+#include "motions/fixed_beam_run.h"
 #include "sim/scenario.h"
 
 namespace beamcal {
@@ -48,14 +49,20 @@ StatusOr<TrialSession> SimulateFixedBeamTrial(const FixedBeamTrialOptions& optio
 // axis, the tool offset up to 2 mm per axis off.
 Scenario PerturbedNominal(const Scenario& truth, std::mt19937_64* rng);
 
-// The fixed-beam planner's adaptive run (motions/fixed_beam_run.h, its
-// default target) on `cell` from PerturbedNominal values, with the
-// options' noise and latency (estimated by the plan where it is above 0):
-// the session, its passes as robot poses, its cycle time, the latency.
-StatusOr<TrialSession> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
-                                        std::mt19937_64* rng);
+// The fixed-beam planner's adaptive run (motions/fixed_beam_run.h) with
+// `plan` on `cell` from PerturbedNominal values, with the options' noise
+// and latency: the session, its passes as robot poses, its cycle time, the
+// latency; and the run itself (its estimate and prediction).
+struct PlannedTrial {
+  TrialSession trial;
+  FixedBeamPlanRun run;
+};
+StatusOr<PlannedTrial> FixedBeamPlanned(const Scenario& cell, const FixedBeamTrialOptions& options,
+                                        const FixedBeamPlanOptions& plan, std::mt19937_64* rng);
 
-// One trial from its seed: RandomFixedBeamCell, then FixedBeamPlanned.
+// One trial from its seed: RandomFixedBeamCell, then FixedBeamPlanned with
+// the planner's default target, planning for the latency where it is above
+// 0.
 StatusOr<TrialSession> SimulateFixedBeamPlanTrial(const FixedBeamTrialOptions& options,
                                                   uint64_t seed);
 

@@ -34,11 +34,6 @@ Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng);
 // --sensor-p-sigma-mm (0: none; else in [1e-4, 10]).
 Status PlannerTargetsFromFlags(FixedBeamPlanOptions* plan);
 
-// The path noise is the robot's repeatability at each latch, a shift of the
-// latched position alone: the session declares it as robot.sigma_p (none
-// for 0).
-void DeclarePathNoise(const FixedBeamRun& run, Session* session);
-
 }  // namespace beamcal::cli
 
 #endif  // BEAMCAL_CLI_FIXED_BEAM_FLAGS_H_

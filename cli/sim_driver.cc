@@ -144,7 +144,7 @@ int RunFixedBeamDriver(CellServerOptions server, int port) {
   if (!FLAGS_header.empty()) {
     Session header = scenario.SessionSkeleton();
     header.nominal = DrawingNominal(scenario);
-    DeclarePathNoise(*run, &header);
+    DeclarePathNoise(run->cell, &header);
     return WriteHeader(header);
   }
   StatusOr<std::unique_ptr<FixedBeamCell>> cell = FixedBeamCell::Create(scenario, run->cell, &rng);

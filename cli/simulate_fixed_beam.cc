@@ -96,10 +96,6 @@ Status PlannerTargetsFromFlags(FixedBeamPlanOptions* plan) {
   return Status::Ok();
 }
 
-void DeclarePathNoise(const FixedBeamRun& run, Session* session) {
-  if (run.cell.path_mm > 0.0) session->robot = RobotNoise{run.cell.path_mm, 0.0};
-}
-
 Scenario FixedBeamScenario(const FixedBeamRun& run, std::mt19937_64* rng) {
   return FLAGS_scenario == "random" ? RandomForkScenario(run.fork, rng) : ForkScenario(run.fork);
 }
@@ -122,7 +118,7 @@ int RunSimulateFixedBeam() {
     // nominal ones, and estimates the rest.
     session = scenario.SessionSkeleton();
     session->observations.clear();
-    DeclarePathNoise(*run, &*session);  // The planner's estimates see it too.
+    DeclarePathNoise(run->cell, &*session);  // RunSearchPattern's does too.
     const StatusOr<FixedBeamPlanRun> plan =
         RunFixedBeamPlan(run->plan, scenario, cell->get(), &*session);
     if (!plan.ok()) return Fail(plan.status());
@@ -135,7 +131,6 @@ int RunSimulateFixedBeam() {
     session = RunSearchPattern(run->pattern, cell->get());
   }
   if (!session.ok()) return Fail(session.status());
-  DeclarePathNoise(*run, &*session);
   const StatusOr<std::string> text = SessionToJson(*session);
   if (!text.ok()) return Fail(text.status());
   const Status written = WriteOut(FLAGS_out, *text);

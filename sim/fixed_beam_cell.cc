@@ -175,6 +175,10 @@ StatusOr<std::vector<Edge>> FixedBeamCell::Pass(const Pose& from, const Pose& to
   return edges;
 }
 
+void DeclarePathNoise(const FixedBeamCellOptions& cell, Session* session) {
+  if (cell.path_mm > 0.0) session->robot = RobotNoise{cell.path_mm, 0.0};
+}
+
 Status SearchPattern::Check() const {
   const auto fail = [](const std::string& what) {
     return Status::InvalidInput("SearchPattern: " + what);
@@ -314,6 +318,7 @@ StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* 
       SearchPatternPasses(pattern, scenario.sensor, scenario.base_from_sensor, tool.tcp_in_flange);
   if (!passes.ok()) return passes.status();
   Session session = scenario.SessionSkeleton();
+  DeclarePathNoise(cell->options(), &session);
   BEAMCAL_RETURN_IF_ERROR(RunPasses(*passes, tool.name, cell, &session));
   return session;
 }

@@ -82,6 +82,7 @@ class FixedBeamCell : public PassCell {
 
   double ElapsedSeconds() const override { return elapsed_s_; }
   const Scenario& scenario() const { return scenario_; }
+  const FixedBeamCellOptions& options() const { return options_; }
 
  private:
   FixedBeamCell(const Scenario& scenario, const FixedBeamCellOptions& options, std::mt19937_64* rng)
@@ -95,6 +96,11 @@ class FixedBeamCell : public PassCell {
   bool moved_ = false;
   double elapsed_s_ = 0.0;
 };
+
+// The path noise of `cell` is the robot's repeatability at each latch, a
+// shift of the latched position alone: a session of the cell declares it as
+// robot.sigma_p (nothing for none).
+void DeclarePathNoise(const FixedBeamCellOptions& cell, Session* session);
 
 // The standard search pattern of these units. Per tool orientation (the
 // shank's direction in {S}, from the TCP up to the flange): straight passes
@@ -161,8 +167,8 @@ Status RunPasses(const std::vector<PlannedPass>& passes, const std::string& tool
 
 // The session of the pattern run on `cell`: one observation per pass with
 // its edges (a pass that met no beam gives none), the scenario's sensor,
-// tools and truth. SearchPatternPasses at the scenario's truth, then
-// RunPasses.
+// tools and truth, the cell's path noise (DeclarePathNoise). SearchPatternPasses at the scenario's
+// truth, then RunPasses.
 StatusOr<Session> RunSearchPattern(const SearchPattern& pattern, FixedBeamCell* cell);
 
 }  // namespace beamcal

@@ -70,31 +70,22 @@ void Compare(int cells, uint64_t seed, const FixedBeamTrialOptions& trial,
     }
 
     std::mt19937_64 plan_draws(rng());
-    const Scenario nominal = PerturbedNominal(cell, &plan_draws);
-    FixedBeamCellOptions cell_options;
-    cell_options.jitter_ms = trial.jitter_ms;
-    cell_options.latency_ms = trial.latency_ms;
-    StatusOr<std::unique_ptr<FixedBeamCell>> unit =
-        FixedBeamCell::Create(cell, cell_options, &plan_draws);
-    ASSERT_TRUE(unit.ok());
-    Session log = cell.SessionSkeleton();
-    log.observations.clear();
-    const StatusOr<FixedBeamPlanRun> run =
-        RunFixedBeamPlan(plan_options, nominal, unit->get(), &log);
-    EXPECT_TRUE(run.ok()) << "cell " << i << ": " << run.status().message();
-    if (!run.ok()) {
+    const StatusOr<PlannedTrial> planned = FixedBeamPlanned(cell, trial, plan_options, &plan_draws);
+    EXPECT_TRUE(planned.ok()) << "cell " << i << ": " << planned.status().message();
+    if (!planned.ok()) {
       ++out->failed;
       continue;
     }
-    out->plan.error_mm.push_back((run->estimate.tcp_in_flange[0] - t).norm());
-    out->plan.passes.push_back(run->passes);
-    out->plan.cycle_s.push_back(run->cycle_time_s);
+    const FixedBeamPlanRun& run = planned->run;
+    out->plan.error_mm.push_back((run.estimate.tcp_in_flange[0] - t).norm());
+    out->plan.passes.push_back(run.passes);
+    out->plan.cycle_s.push_back(run.cycle_time_s);
     if (plan_options.estimate_latency)
-      out->latency_error_ms.push_back(std::abs(run->estimate.latency_ms - trial.latency_ms));
+      out->latency_error_ms.push_back(std::abs(run.estimate.latency_ms - trial.latency_ms));
     // A run whose estimate leaves an unknown undetermined after max_passes
     // predicts nothing (infinite).
-    if (run->reached)
-      out->plan.predicted_mm.push_back(run->predicted_p95_mm);
+    if (run.reached)
+      out->plan.predicted_mm.push_back(run.predicted_p95_mm);
     else
       ++out->unreached;
   }
