@@ -50,4 +50,11 @@ if(Python3_Interpreter_FOUND)
                    --beamcal=$<TARGET_FILE:beamcal> --sessions=40 --seed=7
                    --keep=${PROJECT_BINARY_DIR}/external_fixed_beam)
   set_tests_properties(ExternalFixedBeamSessions PROPERTIES LABELS accuracy TIMEOUT 600)
+  # beamcal run against a fixed-beam unit's driver written apart from it
+  # (tests/external_fixed_beam_driver.py, the same physics): both plans,
+  # noise-free exact and noisy within the reported sigmas.
+  add_test(NAME ExternalFixedBeamDriver
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_fixed_beam_driver.py
+                   --beamcal=$<TARGET_FILE:beamcal> --cells=3 --seed=21)
+  set_tests_properties(ExternalFixedBeamDriver PROPERTIES TIMEOUT 600)
 endif()

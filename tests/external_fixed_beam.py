@@ -254,6 +254,24 @@ def crossing_direction(cell, rng):
             return across
 
 
+def latched_edges(cell, rotation, a, b, speed, latency_ms, rng, noisy):
+    """The edges latched as the TCP moves straight from a to b at `speed`:
+    each at its transition, late by the latency, off along the path by
+    N(0, sigma_edge) when noisy."""
+    arm = mat_vec(rotation, cell["t"])
+    direction = unit(sub(b, a))
+    velocity = mul(speed, direction)
+    edges = []
+    for s, beam, blocked in transitions(cell, rotation, a, b):
+        tcp = add(a, mul(s, sub(b, a)))
+        late = mul(latency_ms * 1e-3, velocity)
+        noise = mul(rng.gauss(0.0, cell["sigma_edge"]) if noisy else 0.0, direction)
+        latched = add(add(sub(tcp, arm), late), noise)
+        edges.append({"beam": beam, "blocked": blocked, "flange": pose_json(rotation, latched),
+                      "flange_velocity": list(velocity)})
+    return edges
+
+
 def run_pattern(cell, rng, latency_ms, noisy):
     """This generator's own pattern: per orientation, passes along random
     horizontal directions of {B} through the fork at three depths below its
@@ -268,7 +286,6 @@ def run_pattern(cell, rng, latency_ms, noisy):
         shank = (math.sin(lean) * math.cos(heading), math.sin(lean) * math.sin(heading),
                  math.cos(lean))
         rotation = flange_rotation(cell, shank, rng.uniform(-math.pi, math.pi))
-        arm = mat_vec(rotation, cell["t"])
         passes = []
         # Three places per orientation, each along its own direction and
         # beside the centre by its own amount: the classic start fits a plane
@@ -289,17 +306,7 @@ def run_pattern(cell, rng, latency_ms, noisy):
         passes.append((add(centre, mul(-18.0, shank)), add(centre, mul(18.0, shank))))
         for a, b in passes:
             speed = rng.choice([30.0, 100.0, 250.0])
-            direction = unit(sub(b, a))
-            velocity = mul(speed, direction)
-            edges = []
-            for s, beam, blocked in transitions(cell, rotation, a, b):
-                tcp = add(a, mul(s, sub(b, a)))
-                late = mul(latency_ms * 1e-3, velocity)
-                noise = mul(rng.gauss(0.0, cell["sigma_edge"]) if noisy else 0.0, direction)
-                latched = add(add(sub(tcp, arm), late), noise)
-                edges.append({"beam": beam, "blocked": blocked,
-                              "flange": pose_json(rotation, latched),
-                              "flange_velocity": list(velocity)})
+            edges = latched_edges(cell, rotation, a, b, speed, latency_ms, rng, noisy)
             if edges:
                 observations.append({"id": "x%d" % len(observations), "tool": "probe",
                                      "edges": edges})
