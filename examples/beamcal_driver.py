@@ -52,7 +52,9 @@ class MyCell:
     # ADAPT: "locate" if your sensor's controller runs the locate routine
     # itself; "scan" if it offers the low-level operations (move the axes,
     # scan one axis and report the beam edges, read the beams), so that
-    # beamcal runs its own locate routine over them. Either or both.
+    # beamcal runs its own locate routine over them. Either or both. A
+    # fixed-beam unit (the robot moves the tool through fixed beams): "pass"
+    # alone.
     capabilities = ["locate"]
 
     def current_flange(self):
@@ -102,6 +104,15 @@ class MyCell:
     def read_beams(self):
         # ADAPT (capability scan): whether each beam is blocked now.
         raise Refused("fault", "MyCell.read_beams is not written yet")
+
+    def pass_through(self, start, end, speed):
+        # ADAPT (capability pass, a fixed-beam unit): move the flange straight
+        # from pose `start` to pose `end` (the same orientation) at `speed`
+        # mm/s and return every beam transition the controller latched on
+        # the way, in order: [{"beam": k, "blocked": bool, "flange": POSE,
+        # "flange_velocity": [vx, vy, vz]}, ...] (the latched flange pose and
+        # velocity, mm/s in the robot base).
+        raise Refused("fault", "MyCell.pass_through is not written yet")
 
 
 class SimulatedCell:
@@ -157,6 +168,9 @@ class SimulatedCell:
     def read_beams(self):
         return self._ask({"op": "beams"})["blocked"]
 
+    def pass_through(self, start, end, speed):
+        return self._ask({"op": "pass", "from": start, "to": end, "speed": speed})["edges"]
+
     def close(self):
         try:
             self._ask({"op": "bye"})
@@ -207,6 +221,10 @@ def handle(cell, request):
         return {"edges": cell.scan(request["axis"], number(request, "to"))}
     if op == "beams":
         return {"blocked": cell.read_beams()}
+    if op == "pass":
+        if "pass" not in cell.capabilities:
+            raise Refused("fault", "this driver does not offer pass")
+        return {"edges": cell.pass_through(request["from"], request["to"], number(request, "speed"))}
     if op == "bye":
         return {}
     raise Refused("fault", "unknown operation %r" % (op,))

@@ -272,7 +272,8 @@ TEST_F(RunTest, BadFlagsAndHeadersAreRefusedBeforeTheDriverStarts) {
 
 // The Python example (examples/beamcal_driver.py) with its stand-in cell,
 // which hands each request to sim-driver: the protocol side a user adapts
-// gives the session of simulate.
+// gives the session of simulate, and for a fixed-beam unit the log of
+// sim-driver --device=fixed-beam itself.
 TEST_F(RunTest, ThePythonExampleDriverRunsTheSimulatedCell) {
   if (std::system("python3 -c 'import json' >/dev/null 2>&1") != 0) GTEST_SKIP() << "no python3";
   const std::string example = TestDataDir() + "/../../examples/beamcal_driver.py";
@@ -285,6 +286,17 @@ TEST_F(RunTest, ThePythonExampleDriverRunsTheSimulatedCell) {
                                        " sim-driver --scenario=paper --seed=3\"");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(ReadAll(log), ReadAll(simulated));
+  // A fixed-beam unit through it: the passes of sim-driver's fork unit,
+  // the log as with sim-driver itself.
+  const std::string direct = Path("fork_direct.json"), through = Path("fork_python.json");
+  const std::string fork = kBin + " sim-driver --device=fixed-beam --seed=3 --jitter-ms=0.1";
+  ASSERT_EQ(RunBeamcal("sim-driver --device=fixed-beam --seed=3 --header=" + direct).exit_code, 0);
+  ASSERT_EQ(RunBeamcal("sim-driver --device=fixed-beam --seed=3 --header=" + through).exit_code, 0);
+  ASSERT_EQ(Run(direct, "exec:" + fork).exit_code, 0);
+  const CommandOutput passed =
+      Run(through, "exec:python3 " + example + " --simulate=\"" + fork + "\"");
+  ASSERT_EQ(passed.exit_code, 0) << passed.err;
+  EXPECT_EQ(ReadAll(through), ReadAll(direct));
   // Unadapted, it refuses with its own message, named by beamcal.
   const CommandOutput unadapted = Run(Header("unadapted.json"), "exec:python3 " + example);
   EXPECT_EQ(unadapted.exit_code, 1);
