@@ -109,4 +109,23 @@ double ChiSquarePower(double dof, double lambda, double alpha) {
   return 1.0 - NoncentralChiSquareCdf(ChiSquareInverseCdf(1.0 - alpha, dof), dof, lambda);
 }
 
+double BinomialSurvival(int k, int n, double p) {
+  CHECK(n >= 0 && p >= 0.0 && p <= 1.0) << n << " " << p;
+  if (k <= 0) return 1.0;
+  if (k > n || p == 0.0) return 0.0;
+  if (p == 1.0) return 1.0;
+  // The first term from logarithms, the rest by the ratio of neighbours.
+  double term = std::exp(std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0) +
+                         k * std::log(p) + (n - k) * std::log1p(-p));
+  const double odds = p / (1.0 - p);
+  double sum = 0.0;
+  for (int i = k; i <= n; ++i) {
+    sum += term;
+    // Past the mode the terms fall at least geometrically.
+    if (i > n * p && term < 1e-17 * sum) break;
+    term *= odds * (n - i) / (i + 1.0);
+  }
+  return std::min(1.0, sum);
+}
+
 }  // namespace beamcal

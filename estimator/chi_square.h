@@ -1,5 +1,6 @@
 // The chi-square distribution, central and non-central: the check's test
-// (p-value of a shift) and its power (the check plan).
+// (p-value of a shift) and its power (the check plan); and the binomial tail
+// of the outlier count.
 #ifndef BEAMCAL_ESTIMATOR_CHI_SQUARE_H_
 #define BEAMCAL_ESTIMATOR_CHI_SQUARE_H_
 
@@ -27,6 +28,11 @@ double NoncentralChiSquareCdf(double x, double dof, double lambda);
 // Power of the chi-square test at level alpha against non-centrality lambda:
 // P(X > ChiSquareInverseCdf(1 - alpha, dof)) for the non-central X.
 double ChiSquarePower(double dof, double lambda, double alpha);
+
+// P(X >= k) for X ~ Binomial(n, p): how likely k or more of n independent
+// tests at level p fail. Summed from k up in logarithms (no overflow at any
+// n), stopping where the terms no longer count.
+double BinomialSurvival(int k, int n, double p);
 
 }  // namespace beamcal
 

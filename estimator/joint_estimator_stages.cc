@@ -15,37 +15,6 @@
 namespace beamcal {
 namespace {
 
-// Robot pose noise makes a located TCP's covariance C depend on the estimate
-// (RobotNoiseCovariance: on R_S and the tool offset). The solve holds C,
-// re-whitens at the new estimate and solves again until the whitening moves
-// by less than kRewhitenTolerance (relative). That fixed point minimizes
-// sum r^T C^-1 r with C at the estimate; the exact likelihood adds log det
-// C(x) and the change of C^-1 in the quadratic form, whose gradients shift
-// the estimate by O(sigma_rot^2 |R_F t|) (4e-6 mm for 0.005 deg and 300 mm):
-// second order in the noise, so the estimate is the maximum-likelihood one
-// to first order and its covariance is the inverse information at C.
-constexpr double kRewhitenTolerance = 1e-6;
-constexpr int kMaxRewhitenRounds = 8;
-
-// Solves `problem` from its current values (re-whitened as above).
-Status Solve(const ceres::Solver::Options& options, CalibrationProblem* problem,
-             ceres::Solver::Summary* summary, JointEstimate* est) {
-  // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
-  // Schur solver eliminates them first.
-  ceres::Solver::Options solver = options;
-  if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
-    solver.linear_solver_type = ceres::DENSE_SCHUR;
-  for (int round = 0;; ++round) {
-    ceres::Solve(solver, &problem->problem(), summary);
-    est->iterations += static_cast<int>(summary->iterations.size());
-    if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
-      return Status::NotConverged("the solver failed: " + summary->message);
-    if (!problem->has_robot_noise() || round + 1 == kMaxRewhitenRounds ||
-        problem->Rewhiten() < kRewhitenTolerance)
-      return Status::Ok();
-  }
-}
-
 const char* MethodOf(const JointEstimatorOptions& options) {
   return options.measurements == MeasurementKind::kEdges ? "joint-edges" : "joint";
 }
@@ -100,6 +69,55 @@ void FindOutliers(const Session& session, const CalibrationProblem& problem, dou
 bool IsOutlier(const JointState& state, size_t i) {
   return state.drop_point[i] || std::any_of(state.drop_edge[i].begin(), state.drop_edge[i].end(),
                                             [](bool b) { return b; });
+}
+
+// The robust noise scale of whitened residual blocks, corrected for the
+// fit's degrees of freedom: a fit of p unknowns to n components leaves them
+// sqrt((n - p) / n) of the noise on average.
+double FitRobustScale(const CalibrationProblem& problem,
+                      const std::vector<Eigen::VectorXd>& residuals) {
+  int n = 0;
+  for (const CalibrationProblem::Block& b : problem.blocks())
+    if (!b.prior) n += b.size;
+  const double scale = RobustScale(problem.blocks(), residuals,
+                                   [](const CalibrationProblem::Block& b) { return !b.prior; });
+  return scale / std::sqrt(std::max(1.0, double(n - problem.num_tangent())) / n);
+}
+
+// More outliers than the declared noise gives once in 1 / `probability`
+// sessions (each block passes the outlier test with probability 1 -
+// `outlier_probability`), which the residuals' own spread no longer puts
+// beyond the limit: a noise level set too low, not gross errors, which stay
+// beyond it at any plausible spread. The spread is the robust scale of the
+// first fit (robust where the options make it so), counted only where it is
+// 3 of its standard errors above 1. The robust scale alone cannot tell it at
+// a few poses (at 12 located TCPs its limit is twice the declared noise).
+// The words, "" for none; `scale` gets the spread in declared sigmas.
+std::string OutliersOfTheNoise(const CalibrationProblem& problem,
+                               const std::vector<Eigen::VectorXd>& first_fit,
+                               double outlier_probability, double probability, double* scale) {
+  *scale = FitRobustScale(problem, first_fit);
+  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  int tested = 0, components = 0, beyond = 0, beyond_at_scale = 0;
+  for (size_t b = 0; b < problem.blocks().size(); ++b) {
+    const CalibrationProblem::Block& block = problem.blocks()[b];
+    if (block.prior) continue;
+    ++tested;
+    components += block.size;
+    if (block.active) continue;
+    ++beyond;
+    beyond_at_scale += residuals[b].squaredNorm() >
+                       *scale * *scale * ChiSquareQuantile(block.size, 1.0 - outlier_probability);
+  }
+  if (tested == 0 || *scale <= 1.0 + 3.0 * 1.17 / std::sqrt(double(components)) ||
+      BinomialSurvival(beyond, tested, outlier_probability) >= probability ||
+      BinomialSurvival(beyond_at_scale, tested, outlier_probability) < probability)
+    return "";
+  return "more of them than the declared noise allows, and " +
+         std::to_string(beyond - beyond_at_scale) +
+         " within the outlier limit at the residuals' "
+         "spread, " +
+         FormatNumber("%.3g", *scale) + " times the declared noise";
 }
 
 // Outliers that are the model's fault rather than the measurements', with
@@ -325,6 +343,36 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
   return linear->parameters;
 }
 
+// Robot pose noise makes a located TCP's covariance C depend on the estimate
+// (RobotNoiseCovariance: on R_S and the tool offset). The solve holds C,
+// re-whitens at the new estimate and solves again until the whitening moves
+// by less than kRewhitenTolerance (relative). That fixed point minimizes
+// sum r^T C^-1 r with C at the estimate; the exact likelihood adds log det
+// C(x) and the change of C^-1 in the quadratic form, whose gradients shift
+// the estimate by O(sigma_rot^2 |R_F t|) (4e-6 mm for 0.005 deg and 300 mm):
+// second order in the noise, so the estimate is the maximum-likelihood one
+// to first order and its covariance is the inverse information at C.
+constexpr double kRewhitenTolerance = 1e-6;
+constexpr int kMaxRewhitenRounds = 8;
+
+Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem* problem,
+                       ceres::Solver::Summary* summary, JointEstimate* est) {
+  // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
+  // Schur solver eliminates them first.
+  ceres::Solver::Options solver = options;
+  if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
+    solver.linear_solver_type = ceres::DENSE_SCHUR;
+  for (int round = 0;; ++round) {
+    ceres::Solve(solver, &problem->problem(), summary);
+    est->iterations += static_cast<int>(summary->iterations.size());
+    if (!problem->Parameters().AllFinite() || summary->termination_type == ceres::FAILURE)
+      return Status::NotConverged("the solver failed: " + summary->message);
+    if (!problem->has_robot_noise() || round + 1 == kMaxRewhitenRounds ||
+        problem->Rewhiten() < kRewhitenTolerance)
+      return Status::Ok();
+  }
+}
+
 StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOptions& options) {
   if (session.observations.empty())
     return Status::Unobservable(
@@ -406,7 +454,7 @@ Status PrefitLocatedPoints(const Session&, const JointEstimatorOptions& options,
   JointEstimate prefit;
   // A failed prefit leaves the start as it was: the edge fit may still find
   // its way, and the outlier and fit checks catch it where it does not.
-  if (Solve(options.solver, &points, &summary, &prefit).ok() &&
+  if (SolveRewhitened(options.solver, &points, &summary, &prefit).ok() &&
       summary.termination_type == ceres::CONVERGENCE) {
     state->parameters = points.Parameters();
     state->estimate.iterations += prefit.iterations;
@@ -435,7 +483,8 @@ Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& o
   if (state->estimate.sigma_known) return Status::Ok();
   CalibrationProblem problem(session, state->parameters, state->problem);
   ceres::Solver::Summary summary;
-  if (Status s = Solve(options.solver, &problem, &summary, &state->estimate); !s.ok()) return s;
+  if (Status s = SolveRewhitened(options.solver, &problem, &summary, &state->estimate); !s.ok())
+    return s;
   state->parameters = problem.Parameters();
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
   // Noise-free data leave residuals of round-off (1e-12 mm and less): a
@@ -459,8 +508,11 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   first.loss = options.loss;
   state->fit = std::make_unique<CalibrationProblem>(session, state->parameters, first);
   CalibrationProblem& problem = *state->fit;
+  // The first fit's residuals, for the outlier count (OutliersOfTheNoise).
+  std::vector<Eigen::VectorXd> first_fit;
   if (options.loss == LossType::kNone) {
-    if (Status s = Solve(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
+    if (Status s = SolveRewhitened(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
+    if (est.sigma_known) first_fit = problem.BlockResiduals();
   } else {
     // The robust fit only decides the outliers (to within the chi-square
     // threshold, thousands of times coarser than 1e-8 relative); the inlier
@@ -468,7 +520,8 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
     ceres::Solver::Options robust_solver = options.solver;
     robust_solver.function_tolerance = std::max(robust_solver.function_tolerance, 1e-8);
     robust_solver.parameter_tolerance = std::max(robust_solver.parameter_tolerance, 1e-8);
-    if (Status s = Solve(robust_solver, &problem, &est.summary, &est); !s.ok()) return s;
+    if (Status s = SolveRewhitened(robust_solver, &problem, &est.summary, &est); !s.ok()) return s;
+    if (est.sigma_known) first_fit = problem.BlockResiduals();
     // Outliers by the robust fit, then plain least squares on the inliers;
     // re-test every block against that fit (a block the robust fit
     // misjudged comes back) until the inlier set settles.
@@ -481,7 +534,8 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
       state->drop_point = std::move(drop_point);
       state->drop_edge = std::move(drop_edge);
       problem.SetOutliers(state->drop_point, state->drop_edge);
-      if (Status s = Solve(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
+      if (Status s = SolveRewhitened(options.solver, &problem, &est.summary, &est); !s.ok())
+        return s;
     }
   }
   state->parameters = problem.Parameters();
@@ -500,8 +554,11 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   // Where the session gives its noise, name the likely cause as the fit
   // check does (a prior, a reference tool, the noise level).
   double scale = 1.0, max_scale = 1.0;
-  const std::string why =
+  std::string why =
       OutliersOfTheModel(session, problem, *state, options.outlier_probability, &scale, &max_scale);
+  if (double spread = 1.0; why.empty())
+    why = OutliersOfTheNoise(problem, first_fit, options.outlier_probability,
+                             options.outlier_probability, &spread);
   if (!too_many && why.empty()) return Status::Ok();
   const std::string what = too_many ? refusal
                                     : std::to_string(est.outliers.size()) + " of " +
@@ -516,12 +573,12 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   const double rms_at_inliers = WhitenedRms(&all, all.num_tangent());
   ceres::Solver::Summary all_summary;
   JointEstimate all_estimate;
-  const bool solved = Solve(options.solver, &all, &all_summary, &all_estimate).ok();
+  const bool solved = SolveRewhitened(options.solver, &all, &all_summary, &all_estimate).ok();
   const CalibrationParameters at = solved ? all.Parameters() : state->parameters;
   const double rms = solved ? WhitenedRms(&all, all.num_tangent()) : rms_at_inliers;
   const int dof = all_summary.num_residuals - all.num_tangent();
   return MisfitStatus(what, session, at, state->problem, options.solver, rms,
-                      scale > max_scale ? max_scale : MaxFitRms(options, dof));
+                      std::min(max_scale, MaxFitRms(options, dof)));
 }
 
 Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& options,

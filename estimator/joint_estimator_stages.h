@@ -45,6 +45,12 @@ struct JointState {
   ProblemOptions InlierOptions() const;
 };
 
+// Solves `problem` from its current values; with robot pose noise,
+// re-whitened at the solution and solved again until the whitening settles
+// (its fixed point is the maximum-likelihood estimate to first order).
+Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem* problem,
+                       ceres::Solver::Summary* summary, JointEstimate* est);
+
 // Refuses what no stage can use (no observations; edges without a ball or a
 // beam width) and sets the measurements and the known noise levels.
 StatusOr<JointState> PrepareJoint(const Session& session, const JointEstimatorOptions& options);

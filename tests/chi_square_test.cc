@@ -50,5 +50,19 @@ TEST(ChiSquareTest, NoncentralMatchesItsDefinition) {
   EXPECT_NEAR(NoncentralChiSquareCdf(2003.0, 3, 2000.0), 0.5, 0.01);
 }
 
+// By hand: P(X >= 2), n = 3, p = 0.5 is (3 + 1) / 8; P(X >= 3), n = 12,
+// p = 1e-3 is C(12, 3) p^3 (1 - p)^9 + C(12, 4) p^4 (1 - p)^8 + ... =
+// 2.18028e-7 + 4.9105e-10 + ... = 2.18520e-7 (to 6 digits); the tail of a large n sums to the
+// complement of its head: P(X >= 1) = 1 - (1 - p)^n, to the rounding of
+// lgamma(n + 1) = 1.05e6 (2e-10), which the exponential makes relative.
+TEST(ChiSquareTest, BinomialSurvivalByHand) {
+  EXPECT_NEAR(BinomialSurvival(2, 3, 0.5), 0.5, 1e-15);
+  EXPECT_NEAR(BinomialSurvival(3, 12, 1e-3) / 2.18520e-7, 1.0, 1e-5);
+  EXPECT_NEAR(BinomialSurvival(1, 100000, 1e-3), 1.0 - std::pow(1.0 - 1e-3, 100000), 1e-9);
+  EXPECT_NEAR(BinomialSurvival(100, 100000, 1e-3), 0.5, 0.03);  // The mean.
+  EXPECT_EQ(BinomialSurvival(0, 10, 0.3), 1.0);
+  EXPECT_EQ(BinomialSurvival(11, 10, 0.3), 0.0);
+}
+
 }  // namespace
 }  // namespace beamcal

@@ -230,8 +230,7 @@ TEST(RobotNoiseTest, NoiseFreeDataAreRecoveredExactlyWithRobotNoiseDeclared) {
 // survival is below 1e-15; where it makes outliers, the robust scale of the
 // 72 components (at least 2.2 against a limit of 1 + 5 x 1.17 / sqrt(72) =
 // 1.69) names the noise: refused every time, naming the implied noise and
-// the field. (With 12 poses the limit is 1.98, and one session of 20 was
-// answered with 4 of 12 observations left out as outliers.)
+// the field.
 TEST(RobotNoiseTest, UndeclaredRobotNoiseIsRefusedNamingIt) {
   std::mt19937_64 rng(10);
   for (int trial = 0; trial < 20; ++trial) {
@@ -253,6 +252,32 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseIsRefusedNamingIt) {
     EXPECT_NE(m.find("robot.sigma_p"), std::string::npos) << m;
     EXPECT_NE(m.find("robot.sigma_rot_deg"), std::string::npos) << m;
   }
+}
+
+// The same at 12 poses, where the robust scale's limit is twice the declared
+// noise: the outliers the undeclared noise makes are too many for the
+// declared noise and lie within the limit at the residuals' spread
+// (OutliersOfTheNoise). Measured: 3 of 200 sessions answered, 15 without
+// that test; the bound leaves one for the seed's luck.
+TEST(RobotNoiseTest, UndeclaredRobotNoiseAtTwelvePosesIsRarelyAnswered) {
+  std::mt19937_64 rng(10);
+  int answered = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Scenario s = RandomScenario(&rng);
+    GeneralMotionOptions g;
+    g.poses = 12;
+    g.robot = RobotNoise{0.02, 0.005};
+    g.write_robot = false;
+    const StatusOr<CalibrationResult> r =
+        EstimateJoint(MakeGeneralSession(s, g, &rng), JointEstimatorOptions());
+    if (r.ok()) {
+      ++answered;
+      continue;
+    }
+    EXPECT_NE(r.status().message().find("robot pose noise is the usual cause"), std::string::npos)
+        << "trial " << trial << ": " << r.status().message();
+  }
+  EXPECT_LE(answered, 4);
 }
 
 // The edges of one locate share its pose's robot error (whitened together,
