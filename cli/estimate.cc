@@ -80,6 +80,12 @@ StatusOr<EstimateOptions> OptionsFromFlags() {
     return Status::InvalidInput(
         "--estimate-latency needs --method=joint or joint-edges (the latency comes from the "
         "edges)");
+  options.estimate_robot_noise = FLAGS_estimate_robot_noise;
+  if (FLAGS_estimate_robot_noise && options.method != Method::kJoint &&
+      options.method != Method::kJointEdges)
+    return Status::InvalidInput(
+        "--estimate-robot-noise needs --method=joint or joint-edges (the noise comes from the "
+        "joint fit's residuals)");
   if (FLAGS_threads < 0) return Status::InvalidInput("--threads: 0 (all cores) or more");
   if (FLAGS_estimate_radius && options.method != Method::kJointEdges)
     return Status::InvalidInput(

@@ -19,6 +19,11 @@ DEFINE_bool(allow_partial, false,
             "observability.unobservable (with null sigma) instead of exit 3.");
 DEFINE_bool(estimate_radius, false,
             "Estimate each tool's ball radius from the edges (joint-edges).");
+DEFINE_bool(estimate_robot_noise, false,
+            "Estimate the robot's pose noise (robot.sigma_p, robot.sigma_rot_deg) from the "
+            "residuals, one variance component per source, where the session does not declare it "
+            "(joint or joint-edges); the sensor's sigma too where the session gives none. The "
+            "result's notes.noise_components gives each with its 1-sigma.");
 DEFINE_bool(estimate_latency, false,
             "Estimate the signal latency of a fixed-beam unit's latched edges (needs their "
             "flange_velocity; joint or joint-edges), starting from sensor.latency_ms; the result "

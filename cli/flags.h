@@ -15,6 +15,7 @@ DECLARE_string(loss);
 DECLARE_bool(allow_partial);
 DECLARE_bool(estimate_radius);
 DECLARE_bool(estimate_latency);
+DECLARE_bool(estimate_robot_noise);
 DECLARE_int32(threads);
 DECLARE_string(scenario);
 DECLARE_string(plan);

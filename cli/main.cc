@@ -36,7 +36,7 @@ const std::vector<Command>& Commands() {
        "comma-separated list; writes the result file(s) to --out (a folder for several sessions, "
        "'-' for stdout with one session) only on success.",
        {"session", "method", "loss", "out", "allow_partial", "estimate_radius", "estimate_latency",
-        "threads"},
+        "estimate_robot_noise", "threads"},
        RunEstimate,
        {{"session",
          "Session file, a folder of *.json sessions, or a comma-separated list of either."},

@@ -15,6 +15,7 @@ beamcal_add_library(estimator
     joint_estimator_stages.cc
     linear_initializer.cc
     motion_analysis.cc
+    noise_components.cc
     observability.cc
     tool_check.cc
     tool_check_advice.cc

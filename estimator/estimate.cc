@@ -8,6 +8,7 @@
 #include "estimator/fit_report.h"
 #include "estimator/fixed_beam_classic.h"
 #include "estimator/joint_estimator_stages.h"
+#include "estimator/noise_components.h"
 #include "estimator/observability.h"
 
 namespace beamcal {
@@ -144,6 +145,7 @@ StatusOr<CalibrationResult> EstimateWith(const Session& session, const EstimateO
       JointEstimatorOptions joint = options.joint;
       joint.measurements =
           options.method == Method::kJoint ? MeasurementKind::kPoints : MeasurementKind::kEdges;
+      if (options.estimate_robot_noise) return EstimateJointWithNoiseComponents(session, joint);
       return EstimateJoint(session, joint);
     }
     case Method::kClosedForm:

@@ -41,6 +41,9 @@ struct EstimateOptions {
   // wrong answer such as the minimal plan's linear estimate 0.9 mm off gives
   // about 50.
   double max_algebraic_whitened_rms = 10.0;
+  // The joint methods: the robot's pose noise estimated from the residuals
+  // (EstimateJointWithNoiseComponents) rather than declared.
+  bool estimate_robot_noise = false;
 
   Status Check() const {
     return OptionCheck("EstimateOptions")

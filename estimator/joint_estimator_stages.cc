@@ -596,7 +596,7 @@ Status AnalyzeAndGauge(const Session& session, const JointEstimatorOptions& opti
   const Eigen::VectorXd metric = problem.layout().TangentToMetric();
   problem.AddTangentPrior(metric.cwiseAbs2().asDiagonal() * est.observability.null_space,
                           state->parameters);
-  if (Status s = Solve(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
+  if (Status s = SolveRewhitened(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
   state->parameters = problem.Parameters();
   // The prior is not a measurement: Information() and the residuals leave it
   // out, and the partial covariance comes from the information.

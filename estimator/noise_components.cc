@@ -1,0 +1,399 @@
+#include "estimator/noise_components.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+
+#include "core/geometry.h"
+#include "core/option_check.h"
+#include "estimator/joint_estimator_stages.h"
+
+namespace beamcal {
+namespace {
+
+constexpr int kSensor = 0, kRobotPosition = 1, kRobotRotation = 2;
+constexpr std::array<const char*, 3> kNames = {"sensor", "robot.sigma_p", "robot.sigma_rot_deg"};
+
+// The smallest robot noise a session may declare (RobotNoise's plausible
+// low ends): a component held, or estimated below it, sits there, where its
+// share of any located TCP's noise is negligible.
+constexpr double kFloorP2 = RobotNoise::kMinSigmaMm * RobotNoise::kMinSigmaMm;
+constexpr double kFloorRot2 =
+    RobotNoise::kMinSigmaDeg * kDegToRad * RobotNoise::kMinSigmaDeg * kDegToRad;
+// Per source; the sensor's relative to its sigma as it stands.
+constexpr std::array<double, 3> kFloors = {1e-12, kFloorP2, kFloorRot2};
+
+// Where each active measurement block's rows sit in the problem's Jacobian.
+std::vector<int> RowOffsets(const CalibrationProblem& problem) {
+  std::vector<int> offsets(problem.blocks().size(), -1);
+  int row = 0;
+  for (size_t b = 0; b < problem.blocks().size(); ++b)
+    if (problem.blocks()[b].active) {
+      offsets[b] = row;
+      row += problem.blocks()[b].size;
+    }
+  return offsets;
+}
+
+// The pseudo-inverse of a symmetric positive semi-definite matrix: the
+// directions the data do not determine take no share of the redundancy.
+Eigen::MatrixXd PseudoInverse(const Eigen::MatrixXd& n) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(n);
+  const Eigen::VectorXd& values = eigen.eigenvalues();
+  const double floor = 1e-12 * std::max(1e-300, values.cwiseAbs().maxCoeff());
+  Eigen::VectorXd inverse = Eigen::VectorXd::Zero(values.size());
+  for (int i = 0; i < values.size(); ++i)
+    if (values(i) > floor) inverse(i) = 1.0 / values(i);
+  return eigen.eigenvectors() * inverse.asDiagonal() * eigen.eigenvectors().transpose();
+}
+
+// The inverse of the components' information, scaled to unit diagonal
+// first: the variances differ by many orders (mm^2 against rad^2), and the
+// pseudo-inverse's threshold is relative.
+Eigen::MatrixXd ScaledInverse(const Eigen::MatrixXd& f) {
+  const Eigen::VectorXd d = f.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  return d.asDiagonal() * PseudoInverse(d.asDiagonal() * f * d.asDiagonal()) * d.asDiagonal();
+}
+
+RobotNoise AsRobotNoise(const Eigen::Vector3d& variance) {
+  return {std::sqrt(variance(kRobotPosition)), std::sqrt(variance(kRobotRotation)) * kRadToDeg};
+}
+
+// The session as a problem at `variance`: the robot noise declared, the
+// sensor's sigma scaled where it is estimated (to `sensor_scale` times the
+// start's unit).
+Session WithNoise(const Session& session, const Eigen::Vector3d& variance, bool sensor_estimated,
+                  double sensor_sigma) {
+  Session s = session;
+  s.robot = AsRobotNoise(variance);
+  if (sensor_estimated) {
+    s.sensor.sigma_tcp = sensor_sigma;
+    s.sensor.sigma_tcp_xyz.reset();
+    s.sensor.sigma_edge = sensor_sigma;
+  }
+  return s;
+}
+
+// The components that are not held and that the data tell apart: the
+// smallest eigenvalue of their normalized information above the tolerance.
+bool Separable(const Eigen::Matrix3d& information, const std::array<bool, 3>& free,
+               double tolerance) {
+  std::vector<int> index;
+  for (int k = 0; k < 3; ++k)
+    if (free[k]) index.push_back(k);
+  Eigen::MatrixXd f(index.size(), index.size());
+  for (size_t i = 0; i < index.size(); ++i)
+    for (size_t j = 0; j < index.size(); ++j) {
+      const double d = std::sqrt(information(index[i], index[i]) * information(index[j], index[j]));
+      f(i, j) = d > 0.0 ? information(index[i], index[j]) / d : (i == j ? 0.0 : 1.0);
+    }
+  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(f).eigenvalues().minCoeff() > tolerance;
+}
+
+// information^-1 score over the free components (0 for the others).
+Eigen::Vector3d ScoringStep(const ComponentStep& step, const std::array<bool, 3>& free) {
+  std::vector<int> index;
+  for (int k = 0; k < 3; ++k)
+    if (free[k]) index.push_back(k);
+  Eigen::MatrixXd f(index.size(), index.size());
+  Eigen::VectorXd g(index.size());
+  for (size_t i = 0; i < index.size(); ++i) {
+    g(i) = step.score(index[i]);
+    for (size_t j = 0; j < index.size(); ++j) f(i, j) = step.information(index[i], index[j]);
+  }
+  const Eigen::VectorXd d = ScaledInverse(f) * g;
+  Eigen::Vector3d delta = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < index.size(); ++i) delta(index[i]) = d(i);
+  return delta;
+}
+
+std::string Describe(const NoiseComponents& c) {
+  std::string text = "estimated from the residuals (variance components, REML):";
+  for (const NoiseComponent& k : c.components) {
+    char part[160];
+    const bool rotation = k.name == kNames[kRobotRotation];
+    const double unit = rotation ? kRadToDeg : 1.0;
+    const double sigma = std::sqrt(k.variance) * unit;
+    if (!k.separable) {
+      std::snprintf(part, sizeof(part),
+                    " %s not told apart from the sensor's noise (no pose "
+                    "holds two locates): held at 0, the sensor's carries it;",
+                    k.name.c_str());
+    } else if (k.variance_sigma && sigma > 0.0) {
+      // The sigma's standard error from the variance's: d sigma = d var / (2 sigma).
+      std::snprintf(part, sizeof(part), " %s %.3g +- %.2g %s;",
+                    k.name == kNames[kSensor] ? "sensor sigma" : k.name.c_str(), sigma,
+                    *k.variance_sigma * unit * unit / (2.0 * sigma), rotation ? "deg" : "mm");
+    } else {
+      std::snprintf(part, sizeof(part), " %s %.3g %s;", k.name.c_str(), sigma,
+                    rotation ? "deg" : "mm");
+    }
+    text += part;
+  }
+  text.back() = '.';
+  return text + " " + std::to_string(c.iterations) + " iterations";
+}
+
+}  // namespace
+
+Status NoiseComponentsOptions::Check() const {
+  return OptionCheck("NoiseComponentsOptions")
+      .AtLeast("max_iterations", max_iterations, 1)
+      .Greater("tolerance", tolerance, 0.0)
+      .Greater("separability_tolerance", separability_tolerance, 0.0);
+}
+
+// Restricted maximum likelihood (Koch, Parameter Estimation and Hypothesis
+// Testing in Linear Models, 3.6). With the residuals v and the Jacobian A
+// whitened by the sensor's noise as it stands, each group of rows sharing
+// one robot error has the covariance
+//
+//   Sigma_g = theta_0 I + theta_p G_p G_p^T + theta_r G_r G_r^T,
+//
+// G = (G_p, G_r) the robot's pose error as the rows see it
+// (RobotPoseJacobian). With W = Sigma^-1, N = A^T W A and the residual
+// projector R = W - W A N^+ A^T W, the REML log-likelihood's gradient in
+// theta_k is (v^T W Q_k W v - tr(R Q_k)) / 2 (zero at the estimate: each
+// source's share of the residuals equals its share of the redundancy), and
+// its expected negative Hessian F_kl = tr(R Q_k R Q_l) / 2. Every trace is a
+// sum over groups; those through R expand into
+//   tr(R Q_k) = tr(W Q_k) - tr(N^+ B_k),       B_k = A^T W Q_k W A,
+//   tr(R Q_k R Q_l) = tr(W Q_k W Q_l) - 2 tr(N^+ C_kl) + tr(N^+ B_k N^+ B_l),
+//   C_kl = A^T W Q_k W Q_l W A,
+// so that no matrix of the size of all rows is formed.
+StatusOr<ComponentStep> VarianceComponentStep(CalibrationProblem* robot, CalibrationProblem* sensor,
+                                              const Eigen::Vector3d& variance) {
+  StatusOr<Eigen::MatrixXd> jacobian = sensor->Jacobian();
+  if (!jacobian.ok()) return jacobian.status();
+  const Eigen::MatrixXd& a = *jacobian;
+  const std::vector<Eigen::VectorXd> residuals = sensor->BlockResiduals();
+  const std::vector<int> rows = RowOffsets(*sensor);
+  const int p = static_cast<int>(a.cols());
+  Eigen::MatrixXd n = Eigen::MatrixXd::Zero(p, p);
+  std::array<Eigen::MatrixXd, 3> b_k;
+  std::array<std::array<Eigen::MatrixXd, 3>, 3> c_kl;
+  for (int k = 0; k < 3; ++k) {
+    b_k[k] = Eigen::MatrixXd::Zero(p, p);
+    for (int l = 0; l < 3; ++l) c_kl[k][l] = Eigen::MatrixXd::Zero(p, p);
+  }
+  Eigen::Vector3d q = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d tt = Eigen::Matrix3d::Zero();
+  int num_rows = 0;
+  for (const CalibrationProblem::RobotGroup& group : robot->robot_groups()) {
+    std::vector<int> members;
+    int size = 0;
+    for (int b : group.blocks)
+      if (robot->blocks()[b].active) {
+        members.push_back(b);
+        size += robot->blocks()[b].size;
+      }
+    if (size == 0) continue;
+    Eigen::MatrixXd g(size, 6), a_g(size, p);
+    Eigen::VectorXd v(size);
+    int row = 0;
+    for (int b : members) {
+      const int m = robot->blocks()[b].size;
+      g.middleRows(row, m) = robot->RobotPoseJacobian(robot->blocks()[b]);
+      a_g.middleRows(row, m) = a.middleRows(rows[b], m);
+      v.segment(row, m) = residuals[b];
+      row += m;
+    }
+    num_rows += size;
+    const std::array<Eigen::MatrixXd, 3> cofactor = {Eigen::MatrixXd::Identity(size, size),
+                                                     g.leftCols(3) * g.leftCols(3).transpose(),
+                                                     g.rightCols(3) * g.rightCols(3).transpose()};
+    Eigen::MatrixXd sigma = Eigen::MatrixXd::Zero(size, size);
+    for (int k = 0; k < 3; ++k) sigma += variance(k) * cofactor[k];
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(sigma);
+    const Eigen::MatrixXd w = ldlt.solve(Eigen::MatrixXd::Identity(size, size));
+    const Eigen::MatrixXd wa = w * a_g;
+    const Eigen::VectorXd wv = w * v;
+    n += a_g.transpose() * wa;
+    std::array<Eigen::MatrixXd, 3> wq;
+    for (int k = 0; k < 3; ++k) {
+      wq[k] = w * cofactor[k];
+      q(k) += wv.dot(cofactor[k] * wv);
+      t(k) += wq[k].trace();
+      b_k[k] += wa.transpose() * cofactor[k] * wa;
+    }
+    for (int k = 0; k < 3; ++k)
+      for (int l = k; l < 3; ++l) {
+        tt(k, l) += (wq[k] * wq[l]).trace();
+        c_kl[k][l] += wa.transpose() * cofactor[k] * wq[l] * wa;
+      }
+  }
+  if (num_rows != a.rows())
+    return Status::Failed("variance components: " + std::to_string(a.rows() - num_rows) +
+                          " measurement rows outside the robot's groups");
+  const Eigen::MatrixXd n_plus = ScaledInverse(n);
+  ComponentStep step;
+  for (int k = 0; k < 3; ++k) {
+    step.score(k) = 0.5 * (q(k) - (t(k) - (n_plus * b_k[k]).trace()));
+    for (int l = k; l < 3; ++l) {
+      step.information(k, l) = step.information(l, k) =
+          0.5 * (tt(k, l) - 2.0 * (n_plus * c_kl[k][l]).trace() +
+                 (n_plus * b_k[k] * n_plus * b_k[l]).trace());
+    }
+  }
+  return step;
+}
+
+StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
+    const Session& session, const JointEstimatorOptions& options,
+    const NoiseComponentsOptions& components_options, NoiseComponents* components) {
+  BEAMCAL_RETURN_IF_ERROR(components_options.Check());
+  if (session.HasRobotNoise())
+    return Status::InvalidInput(
+        "robot: the session declares the robot's pose noise; its estimate from the residuals is "
+        "for a robot whose noise is unknown (leave one out)");
+  // A first fit with every noise unknown: its outliers and values, and the
+  // level of all the noise together, the components' start.
+  Session unknown = session;
+  unknown.sensor.sigma_tcp.reset();
+  unknown.sensor.sigma_tcp_xyz.reset();
+  unknown.sensor.sigma_edge.reset();
+  JointEstimate first;
+  StatusOr<CalibrationResult> start = EstimateJoint(unknown, options, &first);
+  if (!start.ok()) return start.status();
+  const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
+  const bool any_points = std::count(uses_edges.begin(), uses_edges.end(), false) > 0;
+  const bool any_edges = std::count(uses_edges.begin(), uses_edges.end(), true) > 0;
+  const bool points_known = session.sensor.TcpSigma().has_value();
+  const bool edges_known = session.sensor.sigma_edge.has_value();
+  const bool sensor_estimated = !(any_points && points_known) && !(any_edges && edges_known);
+  if (!sensor_estimated && ((any_points && !points_known) || (any_edges && !edges_known)))
+    return Status::InvalidInput(
+        "sensor: the session declares the noise of some of its measurements (sigma_tcp or "
+        "sigma_edge) but not of the others; one sensor component is estimated, or none");
+  const double total =
+      std::sqrt(first.variance_factor) * (any_points ? first.sigma_tcp.mean() : first.sigma_edge);
+  const double tool_length = first.parameters.tcp_in_flange.empty()
+                                 ? 100.0
+                                 : std::max(1.0, first.parameters.tcp_in_flange[0].norm());
+  // Every source starts at a third of the whole, the sensor at its sigma
+  // where declared.
+  double sensor_sigma = total;
+  Eigen::Vector3d variance(1.0, std::max(kFloorP2, total * total / 3.0),
+                           std::max(kFloorRot2, total * total / 3.0 / (tool_length * tool_length)));
+  if (sensor_estimated) variance(kSensor) = 1.0 / 3.0;
+  std::array<bool, 3> free = {sensor_estimated, true, true};
+  ProblemOptions problem_options;
+  problem_options.measurements = options.measurements;
+  problem_options.estimate_radius = options.estimate_radius;
+  problem_options.estimate_latency = options.estimate_latency;
+  problem_options.drop_point.assign(session.observations.size(), false);
+  problem_options.drop_edge.resize(session.observations.size());
+  for (size_t i = 0; i < session.observations.size(); ++i)
+    problem_options.drop_edge[i].assign(session.observations[i].edges.size(), false);
+  for (int i : first.outliers) {
+    problem_options.drop_point[i] = true;
+    problem_options.drop_edge[i].assign(session.observations[i].edges.size(), true);
+  }
+  NoiseComponents found;
+  CalibrationParameters x = first.parameters;
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  for (int iteration = 0;; ++iteration) {
+    // The problem at the current noise: its sensor's unit is sensor_sigma
+    // times variance(kSensor), folded into the sigma each round.
+    if (sensor_estimated) {
+      sensor_sigma *= std::sqrt(variance(kSensor));
+      variance(kSensor) = 1.0;
+    }
+    const Session noisy = WithNoise(session, variance, sensor_estimated, sensor_sigma);
+    ProblemOptions with_noise = problem_options;
+    const ProblemOptions noise_of = ProblemOptions::WithNoiseOf(noisy);
+    with_noise.sigma_tcp = noise_of.sigma_tcp;
+    with_noise.sigma_edge = noise_of.sigma_edge;
+    CalibrationProblem robot(noisy, x, with_noise);
+    ceres::Solver::Summary summary;
+    JointEstimate solve;
+    BEAMCAL_RETURN_IF_ERROR(SolveRewhitened(options.solver, &robot, &summary, &solve));
+    x = robot.Parameters();
+    ProblemOptions sensor_only = with_noise;
+    sensor_only.robot_noise = false;
+    CalibrationProblem sensor(noisy, x, sensor_only);
+    StatusOr<ComponentStep> step = VarianceComponentStep(&robot, &sensor, variance);
+    if (!step.ok()) return step.status();
+    information = step->information;
+    found.iterations = iteration + 1;
+    // Sources the data cannot tell apart: the robot's position from an
+    // estimated sensor's (both isotropic where no pose holds two locates).
+    if (iteration == 0) {
+      if (free[kSensor] &&
+          !Separable(information, free, components_options.separability_tolerance)) {
+        free[kRobotPosition] = false;
+        variance(kRobotPosition) = kFloorP2;
+      }
+      if (!Separable(information, free, components_options.separability_tolerance))
+        return Status::Unobservable(
+            "the residuals cannot tell the sources of their noise apart (sensor, robot position, "
+            "robot rotation): declare the sensor's sigma or the robot's");
+    }
+    // Fisher scoring, projected on the floors: a variance the data put at 0
+    // (the REML maximum on the boundary) stops at its floor rather than
+    // crawl toward it.
+    const Eigen::Vector3d scoring = variance + ScoringStep(*step, free);
+    double change = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      if (!free[k]) continue;
+      const double next = std::max(kFloors[k], scoring(k));
+      change = std::max(change, std::abs(std::sqrt(next / variance(k)) - 1.0));
+      variance(k) = next;
+    }
+    if (!std::isfinite(change))
+      return Status::NotConverged("variance components: the estimate is not finite");
+    if (change < components_options.tolerance) break;
+    if (found.iterations >= components_options.max_iterations)
+      return Status::NotConverged("variance components: not settled after " +
+                                  std::to_string(found.iterations) + " iterations (last change " +
+                                  std::to_string(change) + ")");
+  }
+  if (sensor_estimated) {
+    sensor_sigma *= std::sqrt(variance(kSensor));
+    variance(kSensor) = 1.0;
+  }
+  // The standard errors of the free components' variances.
+  std::vector<int> index;
+  for (int k = 0; k < 3; ++k)
+    if (free[k]) index.push_back(k);
+  Eigen::MatrixXd f(index.size(), index.size());
+  for (size_t i = 0; i < index.size(); ++i)
+    for (size_t j = 0; j < index.size(); ++j) f(i, j) = information(index[i], index[j]);
+  const Eigen::MatrixXd covariance = ScaledInverse(f);
+  for (int k = 0; k < 3; ++k) {
+    if (k == kSensor && !sensor_estimated) continue;
+    NoiseComponent c;
+    c.name = kNames[k];
+    c.variance = k == kSensor ? sensor_sigma * sensor_sigma : variance(k);
+    c.separable = free[k];
+    const auto at = std::find(index.begin(), index.end(), k);
+    if (at != index.end()) {
+      const int i = static_cast<int>(at - index.begin());
+      // The sensor's variance is in units of its sigma squared.
+      const double unit = k == kSensor ? sensor_sigma * sensor_sigma : 1.0;
+      if (covariance(i, i) > 0.0) c.variance_sigma = std::sqrt(covariance(i, i)) * unit;
+    }
+    found.components.push_back(c);
+  }
+  found.robot = AsRobotNoise(variance);
+  if (sensor_estimated) {
+    if (any_points) found.sigma_tcp = Eigen::Vector3d::Constant(sensor_sigma);
+    if (any_edges) found.sigma_edge = sensor_sigma;
+  }
+  // The estimate with the noise found declared, from where the components
+  // left it.
+  JointEstimatorOptions final_options = options;
+  final_options.initialization = Initialization::kGiven;
+  final_options.initial = x;
+  StatusOr<CalibrationResult> result =
+      EstimateJoint(WithNoise(session, variance, sensor_estimated, sensor_sigma), final_options);
+  if (!result.ok()) return result.status();
+  result->notes.emplace_back("noise_components", Describe(found));
+  if (components) *components = std::move(found);
+  return result;
+}
+
+}  // namespace beamcal
