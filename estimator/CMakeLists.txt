@@ -19,4 +19,5 @@ beamcal_add_library(estimator
     tool_check.cc
     tool_check_advice.cc
     tool_check_drift.cc
+    tool_check_noise.cc
   DEPS beamcal::core beamcal::residuals Ceres::ceres)

@@ -9,9 +9,11 @@
 
 #include "ceres/normal_prior.h"
 #include "core/option_check.h"
+#include "estimator/calibration_problem.h"
 #include "estimator/chi_square.h"
 #include "estimator/edge_points.h"
 #include "estimator/tool_check_advice.h"
+#include "estimator/tool_check_noise.h"
 #include "residuals/point_error.h"
 #include "residuals/shifted_point_error.h"
 
@@ -147,27 +149,66 @@ struct CheckPoint {
   Eigen::Vector3d tcp_in_sensor;
 };
 
+// Consecutive points [begin, begin + count) of one stay of the robot
+// (StayLengths): one tool, one logged pose, one robot error.
+struct Stay {
+  int begin = 0;
+  int count = 1;
+  RobotNoise robot;
+};
+
 // The check's least-squares problem for a given sensor basis B.
 class CheckProblem {
  public:
+  // `stays` (all points, in order) carry the robot's pose noise; empty: the
+  // sensor's noise alone. A stay without robot noise is its points one by
+  // one, exactly as without stays.
   CheckProblem(const StoredState& state, const std::vector<CheckPoint>& points,
                const std::vector<int>& tool_x_index, const Eigen::Vector3d& sigma,
-               const Eigen::MatrixXd& sensor_basis)
+               const Eigen::MatrixXd& sensor_basis, const std::vector<Stay>& stays = {})
       : problem_(std::make_unique<ceres::Problem>()),
         x_(state.x0.data(), state.x0.data() + state.x0.size()),
         shifts_(tool_x_index.size() * 3, 0.0),
-        z_(sensor_basis.cols(), 0.0) {
+        z_(sensor_basis.cols(), 0.0),
+        sigma_(sigma),
+        sensor_rotation_(state.rotation.toRotationMatrix()),
+        tool_x_index_(tool_x_index) {
     const int n = static_cast<int>(x_.size());
     blocks_.push_back(x_.data());
     for (size_t k = 0; k < tool_x_index.size(); ++k) blocks_.push_back(&shifts_[3 * k]);
     if (!z_.empty()) blocks_.push_back(z_.data());
-    for (const CheckPoint& p : points) {
+    auto params_of = [&](const CheckPoint& p) {
       std::vector<double*> params = {x_.data(), &shifts_[3 * p.tool]};
       if (!z_.empty()) params.push_back(z_.data());
+      return params;
+    };
+    auto add_point = [&](const CheckPoint& p) {
       data_blocks_.push_back(problem_->AddResidualBlock(
           ShiftedPointError::Create(p.base_from_flange, p.tcp_in_sensor, sigma, state.rotation, n,
                                     tool_x_index[p.tool], sensor_basis),
-          nullptr, params));
+          nullptr, params_of(p)));
+    };
+    if (stays.empty()) {
+      for (const CheckPoint& p : points) add_point(p);
+    }
+    for (const Stay& stay : stays) {
+      if (stay.robot.IsZero()) {
+        for (int i = stay.begin; i < stay.begin + stay.count; ++i) add_point(points[i]);
+        continue;
+      }
+      // Members in mm (sigma 1): the stay's whitening carries all the noise.
+      std::vector<std::unique_ptr<ceres::CostFunction>> members;
+      for (int i = stay.begin; i < stay.begin + stay.count; ++i)
+        members.emplace_back(ShiftedPointError::Create(
+            points[i].base_from_flange, points[i].tcp_in_sensor, Eigen::Vector3d::Ones(),
+            state.rotation, n, tool_x_index[points[i].tool], sensor_basis));
+      const CheckPoint& first = points[stay.begin];
+      groups_.push_back({stay, first.tool, first.base_from_flange.RotationMatrix(),
+                         std::make_unique<Eigen::MatrixXd>()});
+      Whiten(&groups_.back());
+      data_blocks_.push_back(problem_->AddResidualBlock(
+          new WhitenedStayCost(std::move(members), groups_.back().weights.get()), nullptr,
+          params_of(first)));
     }
     // The prior: S (x_free - x0_free); constant entries have zero columns
     // and are held by the manifold.
@@ -181,12 +222,34 @@ class CheckProblem {
     }
   }
 
+  // With robot noise the whitening depends on the tool offset (the lever
+  // arm of the rotation noise): solve, re-whiten at the offset now, and solve
+  // again until the weights settle. Shifts are small against the tool's
+  // length, so one pass changes them by about |d| / |t| and the next by its
+  // square; without robot noise there is one solve.
   Status Solve(const ceres::Solver::Options& options) {
-    ceres::Solver::Summary summary;
-    ceres::Solve(options, problem_.get(), &summary);
-    if (!summary.IsSolutionUsable() || !AllFinite())
-      return Status::NotConverged("the check's solve did not converge: " + summary.BriefReport());
-    return Status::Ok();
+    constexpr int kMaxRewhitening = 10;
+    constexpr double kSettled = 1e-10;  // Relative change of the weights.
+    for (int pass = 0;; ++pass) {
+      ceres::Solver::Summary summary;
+      ceres::Solve(options, problem_.get(), &summary);
+      // A re-solve starts at the last solution, where a small change of the
+      // weights may leave Ceres no step whose predicted decrease exceeds
+      // roundoff: it stops with FAILURE (invalid steps) where it started,
+      // which is then the solution.
+      const bool stuck_at_start = pass > 0 && summary.termination_type == ceres::FAILURE &&
+                                  summary.final_cost <= summary.initial_cost;
+      if ((!summary.IsSolutionUsable() && !stuck_at_start) || !AllFinite())
+        return Status::NotConverged("the check's solve did not converge: " + summary.BriefReport() +
+                                    " (" + summary.message + ")");
+      if (groups_.empty()) return Status::Ok();
+      double change = 0.0;
+      for (Group& g : groups_) change = std::max(change, Whiten(&g));
+      if (change < kSettled) return Status::Ok();
+      if (pass == kMaxRewhitening)
+        return Status::NotConverged("the check's robot-noise weights did not settle in " +
+                                    std::to_string(kMaxRewhitening) + " passes");
+    }
   }
 
   // The covariance of every tangent coordinate (x's free entries, each
@@ -223,6 +286,29 @@ class CheckProblem {
   }
 
  private:
+  // One stay with robot noise and its weights (kept where its cost reads them).
+  struct Group {
+    Stay stay;
+    int tool = 0;
+    Eigen::Matrix3d flange_rotation;
+    std::unique_ptr<Eigen::MatrixXd> weights;
+  };
+
+  // The stay's weights at the current tool offset (the estimate of the
+  // offset now, x's plus the shift) and the stored sensor rotation (the
+  // check's sensor shift is far too small to turn the noise). Returns their
+  // change relative to their norm.
+  double Whiten(Group* g) {
+    const int k = tool_x_index_[g->tool];
+    const Eigen::Vector3d offset = Eigen::Vector3d(&x_[k]) + Shift(g->tool);
+    const Eigen::MatrixXd w = StayWhitening(StayCovariance(
+        sigma_, g->stay.robot, sensor_rotation_, g->flange_rotation, offset, g->stay.count));
+    const double change =
+        g->weights->size() == 0 ? 1.0 : (w - *g->weights).norm() / g->weights->norm();
+    *g->weights = w;
+    return change;
+  }
+
   bool AllFinite() const {
     for (double v : x_)
       if (!std::isfinite(v)) return false;
@@ -237,6 +323,10 @@ class CheckProblem {
   std::vector<double> x_, shifts_, z_;
   std::vector<double*> blocks_;
   std::vector<ceres::ResidualBlockId> data_blocks_;
+  Eigen::Vector3d sigma_;
+  Eigen::Matrix3d sensor_rotation_;
+  std::vector<int> tool_x_index_;
+  std::vector<Group> groups_;
 };
 
 // Everything a check needs from its session, validated.
@@ -245,6 +335,7 @@ struct CheckInput {
   std::vector<std::string> tools;  // Checked tools, in session order.
   std::vector<int> tool_x_index;
   std::vector<CheckPoint> points;
+  std::vector<Stay> stays;  // All points, in order (robot noise 0 where none).
   Eigen::Vector3d sigma = Eigen::Vector3d::Zero();
   double sensor_radius = 105.0;  // Lever length that scales rotations, mm.
   std::vector<std::string> warnings;
@@ -264,12 +355,6 @@ StatusOr<CheckInput> ReadCheckInput(const CalibrationResult& calibration, const 
     const Observation& o = check.observations[i];
     const std::string where =
         session + ": observations[" + std::to_string(i) + "] (id \"" + o.id + "\")";
-    // The check's points are whitened by the sensor's noise alone: a declared
-    // robot pose noise would be counted as a shift of the tool.
-    if (!check.RobotNoiseOf(o).IsZero())
-      return Status::InvalidInput(
-          where + ": robot: the check does not model robot pose noise yet; without the field " +
-          "it runs with the sensor's noise alone, and robot pose noise then counts as a shift");
     const int x_index = in.state.ToolIndex(o.tool);
     const auto& undetermined = in.state.undetermined_tools;
     if (std::find(undetermined.begin(), undetermined.end(), o.tool) != undetermined.end())
@@ -303,6 +388,11 @@ StatusOr<CheckInput> ReadCheckInput(const CalibrationResult& calibration, const 
     }
     in.points.push_back(p);
   }
+  // Consecutive locates at one logged pose of one tool share the robot's
+  // error (the paper's sensor moves its beams about a robot standing still).
+  const std::vector<int> stays = StayLengths(check);
+  for (int i = 0; i < static_cast<int>(stays.size()); i += stays[i])
+    in.stays.push_back({i, stays[i], check.RobotNoiseOf(check.observations[i])});
   return in;
 }
 
@@ -348,7 +438,11 @@ Eigen::MatrixXd Schur(const Eigen::MatrixXd& i_tt, const Eigen::MatrixXd& i_tn,
 // from the geometry at the stored state, scale-free): first the sensor
 // position's directions given the tool shifts (none with one flange
 // orientation: then the sensor is not tested), then the rotation's given
-// both. Returns B (6 x r), rotation rows first, in radians and mm.
+// both. Returns B (6 x r), rotation rows first, in radians and mm. The
+// sensor's noise alone weighs the points here, robot pose noise or not: the
+// robot's share is positive semidefinite beside a positive definite sensor
+// share, so it changes no direction's rank, only the margin, and the tested
+// directions stay a matter of the poses (and robot noise 0 the same).
 Eigen::MatrixXd SensorBasis(const CheckInput& in, double rank_tolerance) {
   CheckProblem full(in.state, in.points, in.tool_x_index, in.sigma,
                     Eigen::MatrixXd::Identity(6, 6));
@@ -437,7 +531,8 @@ Status TestSensor(const CheckInput& in, const Eigen::MatrixXd& basis,
                   Eigen::MatrixXd* free_cov, SensorShiftResult* s) {
   s->verdict = "not-tested";
   if (basis.cols() == 0) return Status::Ok();
-  *free = std::make_unique<CheckProblem>(in.state, in.points, in.tool_x_index, in.sigma, basis);
+  *free = std::make_unique<CheckProblem>(in.state, in.points, in.tool_x_index, in.sigma, basis,
+                                         in.stays);
   BEAMCAL_RETURN_IF_ERROR((*free)->Solve(options.solver));
   StatusOr<Eigen::MatrixXd> c = (*free)->Covariance();
   if (!c.ok()) return c.status();
@@ -495,7 +590,8 @@ StatusOr<ToolCheckReport> CheckTools(const CalibrationResult& calibration, const
   report.sigma_tcp_mm = in.sigma.maxCoeff();
 
   // The sensor held as stored (the tools' test when the sensor did not move).
-  CheckProblem held(in.state, in.points, in.tool_x_index, in.sigma, Eigen::MatrixXd(6, 0));
+  CheckProblem held(in.state, in.points, in.tool_x_index, in.sigma, Eigen::MatrixXd(6, 0),
+                    in.stays);
   Status solved = held.Solve(options.solver);
   if (!solved.ok()) return solved;
   StatusOr<Eigen::MatrixXd> held_cov = held.Covariance();
@@ -529,7 +625,8 @@ StatusOr<ToolCheckPrediction> PredictToolCheck(const CalibrationResult& calibrat
   CheckInput& in = *input;
   in.sigma = sigma_tcp;
   // At the stored state with no shift: the covariance the check would have.
-  CheckProblem held(in.state, in.points, in.tool_x_index, in.sigma, Eigen::MatrixXd(6, 0));
+  CheckProblem held(in.state, in.points, in.tool_x_index, in.sigma, Eigen::MatrixXd(6, 0),
+                    in.stays);
   StatusOr<Eigen::MatrixXd> cov = held.Covariance();
   if (!cov.ok()) return cov.status();
   ToolCheckPrediction p;

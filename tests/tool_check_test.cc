@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <random>
 
 #include "estimator/chi_square.h"
@@ -278,19 +279,37 @@ TEST_F(ToolCheckSimulatedTest, PredictionIsTheCheckAtZeroShift) {
               ChiSquarePower(3, d.dot(p->shift_covariance[0].inverse() * d), 0.01), 1e-12);
 }
 
-// The check whitens with the sensor's noise alone: a declared robot pose
-// noise is refused, naming it, rather than counted as a shift.
-TEST_F(ToolCheckSimulatedTest, DeclaredRobotNoiseIsRefusedNamingIt) {
-  Session s = Check(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 1);
+// A declared exact robot (0, at the top or per observation) is today's
+// check bit for bit; robot pose noise is modelled: the tool shift from
+// noise-free locates is still exact, its covariance wider.
+TEST_F(ToolCheckSimulatedTest, ExactRobotIsTodaysCheckAndRobotNoiseWidensIt) {
+  const Eigen::Vector3d shift(0.3, -0.1, 0.2);
+  Session s = Check(shift, Eigen::Vector3d::Zero(), 3);
+  const StatusOr<ToolCheckReport> today = CheckTools(calibration_, s);
+  ASSERT_TRUE(today.ok()) << today.status().message();
+  s.robot = RobotNoise{0.0, 0.0};
+  s.observations[1].robot = RobotNoise{0.0, 0.0};
+  const StatusOr<ToolCheckReport> exact = CheckTools(calibration_, s);
+  ASSERT_TRUE(exact.ok()) << exact.status().message();
+  EXPECT_EQ(exact->tools[0].shift_mm, today->tools[0].shift_mm);
+  EXPECT_EQ(exact->tools[0].covariance, today->tools[0].covariance);
+  EXPECT_EQ(exact->tools[0].chi2, today->tools[0].chi2);
+  EXPECT_EQ(exact->tools[0].p_value, today->tools[0].p_value);
+  EXPECT_EQ(exact->sensor.chi2, today->sensor.chi2);
+  EXPECT_EQ(exact->verdict, today->verdict);
+  EXPECT_EQ(exact->updated.covariance, today->updated.covariance);
+
   s.robot = RobotNoise{0.02, 0.005};
-  const StatusOr<ToolCheckReport> r = CheckTools(calibration_, s);
-  ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
-  EXPECT_NE(r.status().message().find("observations[0] (id \"check-0\"): robot: "),
-            std::string::npos)
-      << r.status().message();
-  s.robot = RobotNoise{0.0, 0.0};  // An exact robot is today's check.
-  EXPECT_TRUE(CheckTools(calibration_, s).ok());
+  s.observations[1].robot.reset();
+  const StatusOr<ToolCheckReport> noisy = CheckTools(calibration_, s);
+  ASSERT_TRUE(noisy.ok()) << noisy.status().message();
+  EXPECT_LT((noisy->tools[0].shift_mm - shift).norm(), 1e-7);
+  EXPECT_EQ(noisy->sensor.dof, today->sensor.dof);  // The tested directions are the poses'.
+  // The robot adds 0.02^2 mm^2 per axis at least to each locate's variance:
+  // every direction of the shift's covariance widens.
+  const Eigen::Matrix3d wider = noisy->tools[0].covariance - today->tools[0].covariance;
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(wider).eigenvalues().minCoeff(), 0.0);
+  EXPECT_LT(noisy->tools[0].chi2, today->tools[0].chi2);
 }
 
 TEST_F(ToolCheckSimulatedTest, BadInputIsNamed) {

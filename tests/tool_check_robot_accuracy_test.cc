@@ -1,0 +1,131 @@
+// Monte Carlo of `beamcal check` with robot pose noise (issue 17; ctest
+// label "accuracy").
+//
+// The robot reaches each logged pose to 0.02 mm and 0.005 deg per axis (the
+// issue's cell); the paper tool is 416 mm long, so the rotation noise alone
+// moves the TCP by 0.036 mm across the tool, beside a sensor sigma of
+// 0.01 mm. Each trial calibrates the cell afresh with that robot (12 general
+// poses, robot noise declared, the joint estimate), plans the check, and
+// locates each planned pose twice while the robot stays (one reached pose,
+// one robot error: a stay of two). The tool is unchanged.
+//
+// Bounds. The shift test flags at rate alpha = 0.01 if the model is right;
+// over n = 3000 checks its standard error is sqrt(alpha (1 - alpha) / n) =
+// 0.0018, and the gate is 3 standard errors. The check's rate sits a few
+// tenths of a point over alpha with an exact robot too (0.0125 in
+// tool_check_accuracy_test: the sequential choice of fit and a stored
+// covariance that is the Cramer-Rao bound at its estimate); 3 rather than 2
+// standard errors leaves room for that. The NEES of the shift (the test's
+// own chi-square, as the true shift is 0) has mean 3 with a standard error
+// of sqrt(6 / n) = 0.045, 1.5% of 3: the 15% gate is 10 standard errors.
+// Without the robot declared the TCP's noise per axis is about
+// sqrt(0.01^2 + 0.02^2 + 0.036^2) = 0.042 mm where the check assumes 0.01
+// (and the mean of a stay halves only the sensor's share): the chi-square is
+// inflated several times over wherever the stored covariance does not
+// dominate. The gate asks for at least 20 alpha (0.2) flagged or refused,
+// far from alpha and below what is measured (printed, 0.32).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "estimator/joint_estimator.h"
+#include "estimator/tool_check.h"
+#include "motions/check_plan.h"
+#include "sim/scenario.h"
+#include "sim/synthetic.h"
+
+namespace beamcal {
+namespace {
+
+constexpr double kSigma = 0.01;  // mm per located coordinate, calibration and check.
+const RobotNoise kRobot{0.02, 0.005};
+
+struct Cell {
+  Scenario truth;
+  CalibrationResult calibration;
+};
+
+Cell Calibrate(std::mt19937_64* rng) {
+  Cell c;
+  c.truth = PaperScenario();
+  GeneralMotionOptions g;
+  g.sigma = Eigen::Vector3d::Constant(kSigma);
+  g.robot = kRobot;
+  const Session session = MakeGeneralSession(c.truth, g, rng);
+  JointEstimatorOptions options;
+  options.loss = LossType::kNone;
+  StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+  CHECK(r.ok()) << r.status().message();
+  c.calibration = *r;
+  return c;
+}
+
+// Each target located `repeats` times at one reached pose (ReachedPose, as
+// sim/synthetic.h's sessions), the commanded pose logged; robot declared.
+Session CheckSession(const Scenario& truth, const std::vector<CheckTarget>& targets, int repeats,
+                     std::mt19937_64* rng) {
+  Session session = truth.SessionSkeleton();
+  session.truth.reset();
+  session.sensor.sigma_tcp_xyz = Eigen::Vector3d::Constant(kSigma);
+  session.robot = kRobot;
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (const CheckTarget& t : targets) {
+    const Pose reached = ReachedPose(t.base_from_flange, kRobot, [&] { return n(*rng); });
+    for (int k = 0; k < repeats; ++k) {
+      Observation o = PointObservation(truth, reached, t.stage + "-" + std::to_string(k),
+                                       Eigen::Vector3d::Constant(kSigma), rng);
+      o.base_from_flange = t.base_from_flange;
+      session.observations.push_back(o);
+    }
+  }
+  return session;
+}
+
+TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoesNot) {
+  std::mt19937_64 rng(17);
+  const int trials = 3000;
+  ToolCheckOptions options;
+  CheckPlanOptions plan_options;
+  plan_options.sigma_tcp = Eigen::Vector3d::Constant(kSigma);
+  int changed = 0, sensor_moved = 0, undeclared_changed = 0, undeclared_refused = 0;
+  double nees = 0.0;
+  for (int i = 0; i < trials; ++i) {
+    const Cell cell = Calibrate(&rng);
+    const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, plan_options);
+    ASSERT_TRUE(plan.ok()) << plan.status().message();
+    Session check = CheckSession(cell.truth, plan->targets, 2, &rng);
+    const StatusOr<ToolCheckReport> report = CheckTools(cell.calibration, check, options);
+    ASSERT_TRUE(report.ok()) << report.status().message();
+    const ToolShiftResult& t = report->tools[0];
+    changed += t.p_value < options.alpha;
+    sensor_moved += report->sensor.verdict == "moved";
+    nees += t.shift_mm.dot(t.covariance.ldlt().solve(t.shift_mm));
+    // The same locates, the robot's noise left out of the session.
+    check.robot.reset();
+    const StatusOr<ToolCheckReport> blind = CheckTools(cell.calibration, check, options);
+    if (!blind.ok()) {
+      ++undeclared_refused;
+      continue;
+    }
+    undeclared_changed += blind->tools[0].p_value < options.alpha;
+  }
+  const double rate = double(changed) / trials;
+  const double se = std::sqrt(options.alpha * (1.0 - options.alpha) / trials);
+  const double sensor_rate = double(sensor_moved) / trials;
+  nees /= trials;
+  const double blind_rate = double(undeclared_changed + undeclared_refused) / trials;
+  std::printf(
+      "robot declared: tool changed %.4f, sensor moved %.4f (alpha %.2f, se %.4f), shift NEES "
+      "%.3f (dof 3); undeclared: changed %.4f, refused %.4f\n",
+      rate, sensor_rate, options.alpha, se, nees, double(undeclared_changed) / trials,
+      double(undeclared_refused) / trials);
+  EXPECT_NEAR(rate, options.alpha, 3.0 * se);
+  EXPECT_NEAR(sensor_rate, options.alpha, 3.0 * se);
+  EXPECT_NEAR(nees, 3.0, 0.15 * 3.0);
+  EXPECT_GT(blind_rate, 20.0 * options.alpha);
+}
+
+}  // namespace
+}  // namespace beamcal
