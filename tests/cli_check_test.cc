@@ -2,6 +2,7 @@
 // (with crashes), and beamcal check's exits, report, --update and bad input.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -65,6 +66,37 @@ TEST_F(CliCheckTest, UnchangedToolIsExit0WithTheReportsFields) {
   EXPECT_EQ(report["sensor"]["verdict"], "unchanged");
   EXPECT_EQ(report["sensor"]["dof"], 3);
   EXPECT_FALSE(report["advice"].get<std::string>().empty());
+}
+
+// A session declaring the robot's pose noise (top level, or per observation
+// as a controller reports it) is checked with it: each shift's sigma is at
+// least sigma_p / sqrt(3) = 0.0115 mm (3 locates at 3 poses, each with at
+// least the robot's 0.02 mm per axis; the stored calibration and the sensor
+// only add), where without it the shift is known to 0.007 mm or better.
+TEST_F(CliCheckTest, DeclaredRobotNoiseIsCheckedWithIt) {
+  ASSERT_EQ(SimulateCheck("robot.json", "").exit_code, 0);
+  const CommandOutput exact = Check("cal.json", "robot.json", "--out=" + Path("exact_r.json"));
+  ASSERT_EQ(exact.exit_code, 0) << exact.err;
+  Json session = Json::parse(ReadAll(Path("robot.json")));
+  session["robot"] = {{"sigma_p", 0.02}, {"sigma_rot_deg", 0.005}};
+  std::ofstream(Path("robot.json")) << session.dump();
+  const CommandOutput r = Check("cal.json", "robot.json", "--out=" + Path("robot_r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json without = Json::parse(ReadAll(Path("exact_r.json")))["tools"]["torch"];
+  const Json with = Json::parse(ReadAll(Path("robot_r.json")))["tools"]["torch"];
+  EXPECT_EQ(with["verdict"], "unchanged");
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LT(without["shift_sigma_mm"][k].get<double>(), 0.007) << k;
+    EXPECT_GT(with["shift_sigma_mm"][k].get<double>(), 0.02 / std::sqrt(3.0)) << k;
+  }
+  // Per observation instead: the same numbers.
+  session.erase("robot");
+  for (Json& o : session["observations"])
+    o["robot"] = {{"sigma_p", 0.02}, {"sigma_rot_deg", 0.005}};
+  std::ofstream(Path("robot.json")) << session.dump();
+  ASSERT_EQ(Check("cal.json", "robot.json", "--out=" + Path("robot_r2.json")).exit_code, 0);
+  EXPECT_EQ(Json::parse(ReadAll(Path("robot_r2.json")))["tools"]["torch"]["shift_sigma_mm"],
+            with["shift_sigma_mm"]);
 }
 
 TEST_F(CliCheckTest, CrashIsExit5ThenUpdateMakesItOk) {
