@@ -20,4 +20,5 @@ beamcal_add_library(estimator
     tool_check_advice.cc
     tool_check_drift.cc
     tool_check_noise.cc
+    tool_check_state.cc
   DEPS beamcal::core beamcal::residuals Ceres::ceres)

@@ -14,6 +14,7 @@
 #include "estimator/edge_points.h"
 #include "estimator/tool_check_advice.h"
 #include "estimator/tool_check_noise.h"
+#include "estimator/tool_check_state.h"
 #include "residuals/point_error.h"
 #include "residuals/shifted_point_error.h"
 
@@ -44,103 +45,6 @@ Status ToolCheckOptions::Check() const {
 }
 
 namespace {
-
-// The calibration's state as one parameter vector x in the result's
-// covariance order, restricted to its determined entries, with rotation,
-// position and tool offsets located; reference tools are constant entries
-// appended at the end.
-struct StoredState {
-  Eigen::Quaterniond rotation;       // R0 (x holds the tangent, 0 at the stored value).
-  Eigen::VectorXd x0;                // Stored values.
-  std::vector<int> stored_index;     // Row of each x entry in the stored covariance (-1: constant).
-  std::vector<std::string> labels;   // Of each x entry.
-  int num_free = 0;                  // x[0, num_free) have the prior; the rest are constant.
-  Eigen::MatrixXd covariance;        // num_free x num_free, stored.
-  Eigen::MatrixXd sqrt_information;  // S^T S = covariance^-1.
-  std::vector<std::pair<std::string, int>> tool_index;  // Tool name -> start of its offset in x.
-  std::vector<std::string> undetermined_tools;          // Left out: null covariance.
-
-  int ToolIndex(const std::string& name) const {
-    for (const auto& [n, i] : tool_index)
-      if (n == name) return i;
-    return -1;
-  }
-};
-
-int LabelIndex(const CalibrationResult& c, const std::string& label) {
-  for (size_t i = 0; i < c.covariance_labels.size(); ++i)
-    if (c.covariance_labels[i] == label) return static_cast<int>(i);
-  return -1;
-}
-
-StatusOr<StoredState> ReadStoredState(const CalibrationResult& c) {
-  StoredState s;
-  s.rotation = c.base_from_sensor.rotation.normalized();
-  auto add = [&](const std::string& label, double value) -> Status {
-    const int i = LabelIndex(c, label);
-    if (i < 0) return Status::InvalidInput("covariance.order: no \"" + label + "\"");
-    if (!c.determined[i])
-      return Status::Unobservable("the calibration does not determine " + label +
-                                  " (its covariance is null): a check cannot compare against it; "
-                                  "recalibrate with motions that determine it");
-    s.labels.push_back(label);
-    s.stored_index.push_back(i);
-    s.x0.conservativeResize(s.x0.size() + 1);
-    s.x0(s.x0.size() - 1) = value;
-    return Status::Ok();
-  };
-  const char* axes = "xyz";
-  Status st;
-  for (int k = 0; k < 3 && st.ok(); ++k) st = add(std::string("rot_") + axes[k], 0.0);
-  for (int k = 0; k < 3 && st.ok(); ++k)
-    st = add(std::string("p_") + axes[k], c.base_from_sensor.translation(k));
-  for (const ToolResult& tool : c.tools) {
-    if (tool.reference || !st.ok()) continue;
-    // A tool the calibration leaves undetermined is left out of the prior
-    // (marginalized); checking it is refused in ReadCheckInput.
-    bool determined = true;
-    for (int k = 0; k < 3; ++k) {
-      const int i = LabelIndex(c, tool.name + "." + axes[k]);
-      determined = determined && i >= 0 && c.determined[i];
-    }
-    if (!determined) {
-      s.undetermined_tools.push_back(tool.name);
-      continue;
-    }
-    s.tool_index.push_back({tool.name, static_cast<int>(s.x0.size())});
-    for (int k = 0; k < 3 && st.ok(); ++k) st = add(tool.name + "." + axes[k], tool.offset(k));
-  }
-  if (!st.ok()) return st;
-  s.num_free = static_cast<int>(s.x0.size());
-  for (const ToolResult& tool : c.tools) {
-    if (!tool.reference) continue;
-    s.tool_index.push_back({tool.name, static_cast<int>(s.x0.size())});
-    s.x0.conservativeResize(s.x0.size() + 3);
-    s.x0.tail<3>() = tool.offset;
-    for (int k = 0; k < 3; ++k) {
-      s.labels.push_back(tool.name + "." + axes[k]);
-      s.stored_index.push_back(-1);
-    }
-  }
-  Eigen::MatrixXd& covariance = s.covariance;
-  covariance.resize(s.num_free, s.num_free);
-  for (int i = 0; i < s.num_free; ++i)
-    for (int j = 0; j < s.num_free; ++j)
-      covariance(i, j) = c.covariance(s.stored_index[i], s.stored_index[j]);
-  if (!covariance.allFinite()) return Status::InvalidInput("covariance.matrix: a non-finite entry");
-  // S = Lambda^-1/2 V^T from the eigen-decomposition (the covariance may be
-  // badly scaled: mm^2 beside rad^2, so no plain Cholesky of its inverse).
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (covariance + covariance.transpose()));
-  const Eigen::VectorXd& lambda = eigen.eigenvalues();
-  if (!(lambda.minCoeff() > 1e-15 * std::max(1e-300, lambda.maxCoeff())))
-    return Status::InvalidInput(
-        "covariance.matrix: not positive definite over the sensor pose and the tool offsets "
-        "(smallest eigenvalue " +
-        std::to_string(lambda.minCoeff()) + ")");
-  s.sqrt_information =
-      lambda.cwiseInverse().cwiseSqrt().asDiagonal() * eigen.eigenvectors().transpose();
-  return s;
-}
 
 // One check observation as the residual needs it.
 struct CheckPoint {
@@ -277,6 +181,13 @@ class CheckProblem {
     for (int r = 0; r < j.num_rows; ++r)
       for (int k = j.rows[r]; k < j.rows[r + 1]; ++k) dense(r, j.cols[k]) = j.values[k];
     return dense.transpose() * dense;
+  }
+
+  // The chi-square of the fit: twice the cost, prior rows included.
+  double ChiSquare() {
+    double cost = 0.0;
+    problem_->Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+    return 2.0 * cost;
   }
 
   const std::vector<double>& x() const { return x_; }
@@ -608,6 +519,16 @@ StatusOr<ToolCheckReport> CheckTools(const CalibrationResult& calibration, const
   CheckProblem& chosen = moved ? *free : held;
   const Eigen::MatrixXd& cov = moved ? free_cov : *held_cov;
   report.tools = ToolShifts(in, chosen, cov);
+  const int dof = 3 * static_cast<int>(in.points.size() - in.tools.size()) -
+                  (moved ? static_cast<int>(basis.cols()) : 0);
+  bool robot_declared = false;
+  for (const Stay& s : in.stays) robot_declared = robot_declared || !s.robot.IsZero();
+  double arm = 0.0;
+  for (size_t k = 0; k < in.tools.size(); ++k)
+    arm = std::max(arm, in.state.x0.segment<3>(in.tool_x_index[k]).norm());
+  if (std::optional<std::string> w =
+          MisfitWarning(chosen.ChiSquare(), dof, in.sigma.maxCoeff(), arm, robot_declared))
+    report.warnings.push_back(*w);
   JudgeToolCheck(options, &report);
   report.updated =
       UpdatedCalibration(calibration, in, report, moved ? basis : Eigen::MatrixXd(6, 0), cov,

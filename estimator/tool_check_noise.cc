@@ -1,8 +1,12 @@
 #include "estimator/tool_check_noise.h"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
 
+#include "core/text.h"
 #include "estimator/calibration_problem.h"
+#include "estimator/chi_square.h"
 
 namespace beamcal {
 
@@ -63,6 +67,36 @@ bool WhitenedStayCost::Evaluate(const double* const* parameters, double* residua
   for (size_t b = 0; b < sizes.size(); ++b)
     if (jacobians && jacobians[b]) Eigen::Map<RowMajor>(jacobians[b], rows, sizes[b]) = w * j[b];
   return true;
+}
+
+// The chi-square has dof 3 N - 3 T - r (the prior's rows and the stored
+// state cancel). The excess per axis at the TCP beyond the noise used,
+// e^2 = sigma^2 (chi2 / dof - 1), is named as the robot repeatability it
+// would be (sigma_p = e, or a rotation noise across the tool's arm on two of
+// three axes, sigma_rot |t| sqrt(2/3) = e), as the joint estimate's misfit
+// does. A warning, not a refusal: the shifts' tests stand, but flag too often.
+std::optional<std::string> MisfitWarning(double chi2, int dof, double sigma_mm, double arm_mm,
+                                         bool robot_declared) {
+  constexpr double kMisfitP = 1e-3;
+  if (dof <= 0 || !(ChiSquareSurvival(chi2, dof) < kMisfitP)) return std::nullopt;
+  const double ratio = chi2 / dof;
+  std::string w = "the check's residuals are too large for its noise (chi-square " +
+                  FormatNumber("%.3g", chi2) + " for " + std::to_string(dof) +
+                  " dof): they imply about " + FormatNumber("%.2g", sigma_mm * std::sqrt(ratio)) +
+                  " mm per located coordinate where the sensor" +
+                  (robot_declared ? " and the declared robot give " : " gives ") +
+                  (robot_declared ? "more than " : "") + FormatNumber("%.2g", sigma_mm) +
+                  " mm, so the tests flag too often";
+  if (robot_declared) return w;
+  const double excess = sigma_mm * std::sqrt(std::max(0.0, ratio - 1.0));
+  w += "; robot pose noise is the usual cause: " + FormatNumber("%.2g", excess) +
+       " mm per axis at the TCP beyond the sensor's is a robot repeatability of robot.sigma_p " +
+       FormatNumber("%.2g", excess) + " mm";
+  if (arm_mm > 0.0)
+    w += " or robot.sigma_rot_deg " +
+         FormatNumber("%.2g", excess / (arm_mm * std::sqrt(2.0 / 3.0)) * kRadToDeg) +
+         " deg on this " + FormatNumber("%.0f", arm_mm) + " mm tool";
+  return w + ": declare it in the check session (robot: {sigma_p, sigma_rot_deg})";
 }
 
 }  // namespace beamcal

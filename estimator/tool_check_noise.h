@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "ceres/cost_function.h"
@@ -47,6 +49,14 @@ class WhitenedStayCost final : public ceres::CostFunction {
   std::vector<std::unique_ptr<ceres::CostFunction>> members_;
   const Eigen::MatrixXd* weights_;
 };
+
+// A warning where a check's fit has residuals too large for the noise used
+// (p < 1e-3 for its chi-square with `dof`), else nullopt. It names the noise
+// they imply and, where the robot's noise is not declared, the robot
+// repeatability the excess would be (`sigma_mm`: the sensor's per located
+// coordinate, largest axis; `arm_mm`: the longest checked tool).
+std::optional<std::string> MisfitWarning(double chi2, int dof, double sigma_mm, double arm_mm,
+                                         bool robot_declared);
 
 }  // namespace beamcal
 

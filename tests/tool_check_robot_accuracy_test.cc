@@ -23,7 +23,10 @@
 // (and the mean of a stay halves only the sensor's share): the chi-square is
 // inflated several times over wherever the stored covariance does not
 // dominate. The gate asks for at least 20 alpha (0.2) flagged or refused,
-// far from alpha and below what is measured (printed, 0.32).
+// far from alpha and below what is measured (printed, 0.32). The check's
+// residuals then have a chi-square of 15 dof (6 locates, one tool) inflated
+// by up to (0.042 / 0.01)^2 = 18 across the stays: the misfit warning
+// (p < 1e-3, chi2 > 37.7) should come on nearly every check; the gate is 90%.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -90,6 +93,7 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
   CheckPlanOptions plan_options;
   plan_options.sigma_tcp = Eigen::Vector3d::Constant(kSigma);
   int changed = 0, sensor_moved = 0, undeclared_changed = 0, undeclared_refused = 0;
+  int misfit = 0, undeclared_misfit = 0;  // Checks with the misfit warning.
   double nees = 0.0;
   for (int i = 0; i < trials; ++i) {
     const Cell cell = Calibrate(&rng);
@@ -102,6 +106,7 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
     changed += t.p_value < options.alpha;
     sensor_moved += report->sensor.verdict == "moved";
     nees += t.shift_mm.dot(t.covariance.ldlt().solve(t.shift_mm));
+    misfit += !report->warnings.empty();
     // The same locates, the robot's noise left out of the session.
     check.robot.reset();
     const StatusOr<ToolCheckReport> blind = CheckTools(cell.calibration, check, options);
@@ -110,6 +115,7 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
       continue;
     }
     undeclared_changed += blind->tools[0].p_value < options.alpha;
+    undeclared_misfit += !blind->warnings.empty();
   }
   const double rate = double(changed) / trials;
   const double se = std::sqrt(options.alpha * (1.0 - options.alpha) / trials);
@@ -118,13 +124,20 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
   const double blind_rate = double(undeclared_changed + undeclared_refused) / trials;
   std::printf(
       "robot declared: tool changed %.4f, sensor moved %.4f (alpha %.2f, se %.4f), shift NEES "
-      "%.3f (dof 3); undeclared: changed %.4f, refused %.4f\n",
-      rate, sensor_rate, options.alpha, se, nees, double(undeclared_changed) / trials,
-      double(undeclared_refused) / trials);
+      "%.3f (dof 3), misfit warned %.4f; undeclared: changed %.4f, refused %.4f, misfit warned "
+      "%.4f\n",
+      rate, sensor_rate, options.alpha, se, nees, double(misfit) / trials,
+      double(undeclared_changed) / trials, double(undeclared_refused) / trials,
+      double(undeclared_misfit) / trials);
   EXPECT_NEAR(rate, options.alpha, 3.0 * se);
   EXPECT_NEAR(sensor_rate, options.alpha, 3.0 * se);
   EXPECT_NEAR(nees, 3.0, 0.15 * 3.0);
   EXPECT_GT(blind_rate, 20.0 * options.alpha);
+  // The misfit warning (p < 1e-3): at its level with the robot declared
+  // (within 3 standard errors, sqrt(1e-3 / n) = 0.00058), and on nearly every
+  // check without it.
+  EXPECT_LT(double(misfit) / trials, 1e-3 + 3.0 * std::sqrt(1e-3 / trials));
+  EXPECT_GT(double(undeclared_misfit) / trials, 0.9);
 }
 
 }  // namespace

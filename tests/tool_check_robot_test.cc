@@ -140,5 +140,24 @@ TEST(ToolCheckRobotTest, ShiftCovarianceGainsTheRobotsAtTheOffsetNow) {
   }
 }
 
+// chi2 60 for 6 dof at sigma 0.01 mm: 0.01 sqrt(10) = 0.032 mm implied, an
+// excess of 0.01 sqrt(9) = 0.03 mm per axis: robot.sigma_p 0.03 mm, or
+// 0.03 / (300 sqrt(2/3)) rad = 0.0070 deg on a 300 mm tool.
+TEST(ToolCheckRobotTest, MisfitNamesTheRobotNoiseItImplies) {
+  const std::optional<std::string> w = MisfitWarning(60.0, 6, 0.01, 300.0, false);
+  ASSERT_TRUE(w.has_value());
+  for (const char* part :
+       {"chi-square 60 for 6 dof", "about 0.032 mm", "the sensor gives 0.01 mm",
+        "robot pose noise is the usual cause", "robot.sigma_p 0.03 mm",
+        "robot.sigma_rot_deg 0.007 deg on this 300 mm tool", "robot: {sigma_p, sigma_rot_deg}"})
+    EXPECT_NE(w->find(part), std::string::npos) << part << " in " << *w;
+  const std::optional<std::string> declared = MisfitWarning(60.0, 6, 0.01, 300.0, true);
+  ASSERT_TRUE(declared.has_value());
+  EXPECT_EQ(declared->find("usual cause"), std::string::npos) << *declared;
+  // chi2 = dof fits (p 0.42); no dof, no test.
+  EXPECT_FALSE(MisfitWarning(6.0, 6, 0.01, 300.0, false).has_value());
+  EXPECT_FALSE(MisfitWarning(60.0, 0, 0.01, 300.0, false).has_value());
+}
+
 }  // namespace
 }  // namespace beamcal
