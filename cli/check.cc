@@ -80,6 +80,8 @@ int CheckAndReport(const ToolCheckOptions& options) {
 
   StatusOr<ToolCheckReport> report = CheckTools(*calibration, *session, options);
   if (!report.ok()) return Fail(report.status());
+  // The report holds them too; a misfit must not pass unseen on a terminal.
+  for (const std::string& w : report->warnings) std::cerr << "beamcal: warning: " << w << "\n";
 
   CheckReportSource source;
   source.calibration_file = BaseName(FLAGS_calibration);

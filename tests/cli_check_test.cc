@@ -99,6 +99,28 @@ TEST_F(CliCheckTest, DeclaredRobotNoiseIsCheckedWithIt) {
             with["shift_sigma_mm"]);
 }
 
+// Locates scattered 0.1 mm about where the tool and sensor put them (sigma
+// about 0.003 mm): no shift explains them, and the warning names robot pose
+// noise and its field.
+TEST_F(CliCheckTest, MisfitWarnsOfRobotPoseNoise) {
+  ASSERT_EQ(SimulateCheck("scattered.json", "").exit_code, 0);
+  Json session = Json::parse(ReadAll(Path("scattered.json")));
+  ASSERT_GE(session["observations"].size(), 3u);
+  const double scatter[3][3] = {{0.1, 0, 0}, {0, -0.1, 0.1}, {-0.1, 0.1, 0}};
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      session["observations"][i]["tcp_S"][k] =
+          session["observations"][i]["tcp_S"][k].get<double>() + scatter[i][k];
+  std::ofstream(Path("scattered.json")) << session.dump();
+  const CommandOutput r = Check("cal.json", "scattered.json", "--out=" + Path("scattered_r.json"));
+  EXPECT_NE(r.err.find("beamcal: warning: the check's residuals are too large"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("robot pose noise is the usual cause"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("robot: {sigma_p, sigma_rot_deg}"), std::string::npos) << r.err;
+  const Json report = Json::parse(ReadAll(Path("scattered_r.json")));
+  ASSERT_TRUE(report.contains("warnings"));
+}
+
 TEST_F(CliCheckTest, CrashIsExit5ThenUpdateMakesItOk) {
   ASSERT_EQ(SimulateCheck("crash.json", "--tool-shift=-0.4,0.1,0").exit_code, 0);
   const CommandOutput r = Check("cal.json", "crash.json",
