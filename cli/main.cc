@@ -121,9 +121,10 @@ const std::vector<Command>& Commands() {
       {"check",
        "Checks the mounted tool(s) against a stored calibration from a short session: the "
        "shift of each tool (and of the sensor, where the flange orientations tell them apart) "
-       "with its chi-square test, the verdict against --tolerance-mm and advice; writes the "
-       "report (exit 0 ok, 5 out of tolerance or sensor moved) and with --update the "
-       "calibration with the new offsets.",
+       "with its chi-square test, the verdict against --tolerance-mm and advice; the session's "
+       "robot pose noise (robot), where declared, is part of each locate's noise, and residuals "
+       "too large for the noise are a warning; writes the report (exit 0 ok, 5 out of "
+       "tolerance or sensor moved) and with --update the calibration with the new offsets.",
        {"calibration", "session", "tolerance_mm", "alpha", "out", "update"},
        RunCheck},
       {"history",
