@@ -16,6 +16,7 @@
 #include "cli/format_util.h"
 #include "core/json_writer.h"
 #include "core/session_io.h"
+#include "core/text.h"
 #include "locate/locate.h"
 #include "motions/check_plan.h"
 #include "motions/procedure.h"
@@ -126,13 +127,29 @@ int RunSimulateCheck() {
   Scenario now = p->scenario;
   const Status shifted = ApplyShiftFlags(p->plan.tool, &now);
   if (!shifted.ok()) return Fail(shifted);
+  // The robot reaches each pose to --robot-mm/--robot-deg, and the check
+  // session declares it (as simulate's calibration sessions do).
+  const RobotNoise robot{FLAGS_robot_mm, FLAGS_robot_deg};
+  const bool mm_ok = robot.sigma_p == 0.0 || (robot.sigma_p >= RobotNoise::kMinSigmaMm &&
+                                              robot.sigma_p <= RobotNoise::kMaxSigmaMm);
+  const bool deg_ok =
+      robot.sigma_rot_deg == 0.0 || (robot.sigma_rot_deg >= RobotNoise::kMinSigmaDeg &&
+                                     robot.sigma_rot_deg <= RobotNoise::kMaxSigmaDeg);
+  if (!mm_ok || !deg_ok)
+    return Fail(Status::InvalidInput(
+        std::string(mm_ok ? "--robot-deg" : "--robot-mm") + ": not 0 or in [" +
+        FormatNumber("%g", mm_ok ? RobotNoise::kMinSigmaDeg : RobotNoise::kMinSigmaMm) + ", " +
+        FormatNumber("%g", mm_ok ? RobotNoise::kMaxSigmaDeg : RobotNoise::kMaxSigmaMm) + "]"));
   SimulatedCellOptions cell_options;
+  cell_options.robot_repeatability_mm = robot.sigma_p;
+  cell_options.robot_repeatability_deg = robot.sigma_rot_deg;
   StatusOr<std::unique_ptr<SimulatedCell>> cell = SimulatedCell::Create(now, cell_options, &rng);
   if (!cell.ok()) return Fail(cell.status());
   // The cell's header: sensor, tools and the truth now; the locate's noise
   // predicted from the edge noise.
   Session session = now.SessionSkeleton();
   SetLocateNoise(FLAGS_two_way, LocateOptions(), &session);
+  if (!robot.IsZero()) session.robot = robot;
   const Status mounted = (*cell)->MountTool(p->plan.tool);
   if (!mounted.ok()) return Fail(mounted);
   ProcedureOptions options;

@@ -89,6 +89,13 @@ TEST_F(CliCheckTest, DeclaredRobotNoiseIsCheckedWithIt) {
     EXPECT_LT(without["shift_sigma_mm"][k].get<double>(), 0.007) << k;
     EXPECT_GT(with["shift_sigma_mm"][k].get<double>(), 0.02 / std::sqrt(3.0)) << k;
   }
+  // simulate --plan=check with the robot's repeatability declares it.
+  ASSERT_EQ(SimulateCheck("robot_sim.json", "--robot-mm=0.02 --robot-deg=0.005").exit_code, 0);
+  const Json simulated = Json::parse(ReadAll(Path("robot_sim.json")));
+  EXPECT_EQ(simulated["robot"]["sigma_p"], 0.02);
+  EXPECT_EQ(simulated["robot"]["sigma_rot_deg"], 0.005);
+  EXPECT_EQ(Check("cal.json", "robot_sim.json", "").exit_code, 0);
+  EXPECT_EQ(SimulateCheck("robot_bad.json", "--robot-mm=20").exit_code, 2);
   // Per observation instead: the same numbers.
   session.erase("robot");
   for (Json& o : session["observations"])
