@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/geometry.h"
 #include "core/text.h"
 #include "estimator/calibration_problem.h"
 #include "estimator/chi_square.h"

@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "ceres/cost_function.h"
-#include "core/geometry.h"
 #include "core/session.h"
 
 namespace beamcal {
