@@ -2,6 +2,7 @@
 // (with crashes), and beamcal check's exits, report, --update and bad input.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -65,6 +66,66 @@ TEST_F(CliCheckTest, UnchangedToolIsExit0WithTheReportsFields) {
   EXPECT_EQ(report["sensor"]["verdict"], "unchanged");
   EXPECT_EQ(report["sensor"]["dof"], 3);
   EXPECT_FALSE(report["advice"].get<std::string>().empty());
+}
+
+// A session declaring the robot's pose noise (top level, or per observation
+// as a controller reports it) is checked with it: each shift's sigma is at
+// least sigma_p / sqrt(3) = 0.0115 mm (3 locates at 3 poses, each with at
+// least the robot's 0.02 mm per axis; the stored calibration and the sensor
+// only add), where without it the shift is known to 0.007 mm or better.
+TEST_F(CliCheckTest, DeclaredRobotNoiseIsCheckedWithIt) {
+  ASSERT_EQ(SimulateCheck("robot.json", "").exit_code, 0);
+  const CommandOutput exact = Check("cal.json", "robot.json", "--out=" + Path("exact_r.json"));
+  ASSERT_EQ(exact.exit_code, 0) << exact.err;
+  Json session = Json::parse(ReadAll(Path("robot.json")));
+  session["robot"] = {{"sigma_p", 0.02}, {"sigma_rot_deg", 0.005}};
+  std::ofstream(Path("robot.json")) << session.dump();
+  const CommandOutput r = Check("cal.json", "robot.json", "--out=" + Path("robot_r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json without = Json::parse(ReadAll(Path("exact_r.json")))["tools"]["torch"];
+  const Json with = Json::parse(ReadAll(Path("robot_r.json")))["tools"]["torch"];
+  EXPECT_EQ(with["verdict"], "unchanged");
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LT(without["shift_sigma_mm"][k].get<double>(), 0.007) << k;
+    EXPECT_GT(with["shift_sigma_mm"][k].get<double>(), 0.02 / std::sqrt(3.0)) << k;
+  }
+  // simulate --plan=check with the robot's repeatability declares it.
+  ASSERT_EQ(SimulateCheck("robot_sim.json", "--robot-mm=0.02 --robot-deg=0.005").exit_code, 0);
+  const Json simulated = Json::parse(ReadAll(Path("robot_sim.json")));
+  EXPECT_EQ(simulated["robot"]["sigma_p"], 0.02);
+  EXPECT_EQ(simulated["robot"]["sigma_rot_deg"], 0.005);
+  EXPECT_EQ(Check("cal.json", "robot_sim.json", "").exit_code, 0);
+  EXPECT_EQ(SimulateCheck("robot_bad.json", "--robot-mm=20").exit_code, 2);
+  // Per observation instead: the same numbers.
+  session.erase("robot");
+  for (Json& o : session["observations"])
+    o["robot"] = {{"sigma_p", 0.02}, {"sigma_rot_deg", 0.005}};
+  std::ofstream(Path("robot.json")) << session.dump();
+  ASSERT_EQ(Check("cal.json", "robot.json", "--out=" + Path("robot_r2.json")).exit_code, 0);
+  EXPECT_EQ(Json::parse(ReadAll(Path("robot_r2.json")))["tools"]["torch"]["shift_sigma_mm"],
+            with["shift_sigma_mm"]);
+}
+
+// Locates scattered 0.1 mm about where the tool and sensor put them (sigma
+// about 0.003 mm): no shift explains them, and the warning names robot pose
+// noise and its field.
+TEST_F(CliCheckTest, MisfitWarnsOfRobotPoseNoise) {
+  ASSERT_EQ(SimulateCheck("scattered.json", "").exit_code, 0);
+  Json session = Json::parse(ReadAll(Path("scattered.json")));
+  ASSERT_GE(session["observations"].size(), 3u);
+  const double scatter[3][3] = {{0.1, 0, 0}, {0, -0.1, 0.1}, {-0.1, 0.1, 0}};
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      session["observations"][i]["tcp_S"][k] =
+          session["observations"][i]["tcp_S"][k].get<double>() + scatter[i][k];
+  std::ofstream(Path("scattered.json")) << session.dump();
+  const CommandOutput r = Check("cal.json", "scattered.json", "--out=" + Path("scattered_r.json"));
+  EXPECT_NE(r.err.find("beamcal: warning: the check's residuals are too large"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("robot pose noise is the usual cause"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("robot: {sigma_p, sigma_rot_deg}"), std::string::npos) << r.err;
+  const Json report = Json::parse(ReadAll(Path("scattered_r.json")));
+  ASSERT_TRUE(report.contains("warnings"));
 }
 
 TEST_F(CliCheckTest, CrashIsExit5ThenUpdateMakesItOk) {
