@@ -188,12 +188,7 @@ class Executor {
     const double k = options_.sigma_factor;
     const Travel& travel = result_.session.sensor.travel;
     const double margin = options_.travel_margin_mm;
-    // Tilt of the shank (TCP -> flange origin) from the sensor's z axis.
-    const Eigen::Vector3d shank_in_base =
-        flange.translation - flange * model_.estimate().tcp_in_flange[tool_];
-    const Eigen::Vector3d shank =
-        model_.estimate().base_from_sensor.rotation.conjugate() * shank_in_base.normalized();
-    const double tilt = std::acos(std::clamp(shank.z(), -1.0, 1.0)) * kRadToDeg;
+    const double tilt = ShankTiltDeg(flange);
     const double planar = k * std::max(p.sigma.x(), p.sigma.y());
     if (tilt > options_.max_tilt_deg && ToolDirectionKnown()) {
       p.why = "the tool would lean " + std::to_string(tilt) + " deg from the sensor's z axis";
@@ -213,6 +208,16 @@ class Executor {
       p.feasible = true;
     }
     return p;
+  }
+
+  // Tilt of the shank (TCP -> flange origin) from the sensor's z axis at
+  // `flange`, by the estimate, deg.
+  double ShankTiltDeg(const Pose& flange) const {
+    const Eigen::Vector3d shank_in_base =
+        flange.translation - flange * model_.estimate().tcp_in_flange[tool_];
+    const Eigen::Vector3d shank =
+        model_.estimate().base_from_sensor.rotation.conjugate() * shank_in_base.normalized();
+    return std::acos(std::clamp(shank.z(), -1.0, 1.0)) * kRadToDeg;
   }
 
   // The first locate, where the cell starts: a blind search.
@@ -701,7 +706,12 @@ class MinimalPlan : public Strategy {
                                             first.base_from_flange.RotationMatrix());
           const Pose pose = FlangeForTcp(x.base_from_sensor, rotation, x.tcp_in_flange[e.tool()],
                                          start_tcp + move);
-          if (!e.Predict(pose).feasible) continue;
+          // The tilt limit by the estimate even while the tool's direction
+          // is not known to 10 deg (Predict waives it then): with robot noise
+          // the information favours large rotations early, and a 300 mm tool
+          // leaning 43 deg was turned to 78 deg, past what the locate's scans
+          // can touch (the shank crossed a beam).
+          if (e.ShankTiltDeg(pose) > options_.max_tilt_deg || !e.Predict(pose).feasible) continue;
           const double score =
               LogDet(posterior + e.model().InformationOf(pose, e.tool())) - base_logdet;
           if (score > best_score) {
