@@ -1,13 +1,18 @@
 // The minimal plan with robot noise (issue 17; ctest label "accuracy"): the
 // plan chosen with the robot's noise known to the planner against the plan
 // chosen as if the robot were exact, on cells with a 300 mm tool where the
-// robot's rotation noise dominates.
+// robot's rotation noise dominates (docs/PLANNER.md has the numbers).
+//
+// Both plans get a target they cannot reach (0.001 mm), so both take the
+// budget of 8 robot poses and 4 locates a pose (8 at the last): the
+// difference is the choice of poses, not where the plan stops. With the
+// default target the exact-robot plan also stops early, at 6 poses, sure it
+// has reached 0.017 mm.
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <random>
 
@@ -108,134 +113,141 @@ Session ReplayNoisy(const Scenario& cell, const ProcedureResult& nominal, uint64
   return s;
 }
 
-struct Precision {
-  double tool_mm = 0.0;      // RMS |dt|.
-  double rot_deg = 0.0;      // RMS of the sensor rotation error (3 axes).
-  double height_mm = 0.0;    // 1-sigma of the sensor position along z_B.
-  double position_mm = 0.0;  // RMS |dp|.
-};
-
-// The Cramer-Rao bound of a nominal session under the true noise.
-Precision Predicted(const Session& s) {
+// The tool offset's 1-sigma RMS (sqrt of the trace of its CRLB block) of a
+// nominal session under the true noise it declares.
+double PredictedToolRmse(const Session& s) {
   const StatusOr<CramerRaoBound> bound =
       ComputeCramerRaoBound(s, TruthOf(s), ProblemOptions::WithNoiseOf(s));
   EXPECT_TRUE(bound.ok()) << bound.status().message();
-  Precision p;
-  if (!bound.ok()) return p;
-  const Eigen::MatrixXd& c = bound->covariance;
-  p.tool_mm = bound->ToolRmse(s.tools[0].name);
-  p.rot_deg = std::sqrt(c.topLeftCorner<3, 3>().trace()) * kRadToDeg;
-  p.position_mm = std::sqrt(c.block<3, 3>(3, 3).trace());
-  p.height_mm = std::sqrt(c(5, 5));
-  return p;
+  return bound.ok() ? bound->ToolRmse(s.tools[0].name) : INFINITY;
 }
 
-// The poses of a run as the tool's axis in {S}: tilt of a = R_F t from the
-// sensor's z axis (deg), its horizontal lever |a_xy| (mm).
-void PrintPoses(const char* label, const Scenario& cell, const ProcedureResult& r) {
+// The smallest eigenvalue of the mean of u u^T over the robot poses of a
+// run, u the tool's axis R_F t / |t| in {S}: 0 when every pose holds the
+// tool along one line, 1/3 when the axes spread evenly.
+double AxisSpread(const Scenario& cell, const Session& s) {
   const Eigen::Matrix3d rs = cell.base_from_sensor.RotationMatrix();
-  std::printf("  %s: %d poses, %d locates; tool axis tilt/azimuth deg:", label, r.robot_poses,
-              r.locates);
-  const Observation* last = nullptr;
-  for (const Observation& o : r.session.observations) {
-    if (last && last->base_from_flange.translation == o.base_from_flange.translation) continue;
-    last = &o;
-    const Eigen::Vector3d a =
-        rs.transpose() * (o.base_from_flange.rotation * cell.tools[0].tcp_in_flange);
-    std::printf(" %.0f/%.0f", std::acos(std::abs(a.z()) / a.norm()) * kRadToDeg,
-                std::atan2(a.y(), a.x()) * kRadToDeg);
-  }
-  // Spread of the tool's axis over the poses: eigenvalues of the mean of
-  // u u^T (u = a / |a| per pose), the smallest two, and the mean tilt.
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-  double tilt = 0.0;
-  int n = 0;
-  last = nullptr;
-  for (const Observation& o : r.session.observations) {
+  int poses = 0;
+  const Observation* last = nullptr;
+  for (const Observation& o : s.observations) {
     if (last && last->base_from_flange.translation == o.base_from_flange.translation) continue;
     last = &o;
     const Eigen::Vector3d u =
         (rs.transpose() * (o.base_from_flange.rotation * cell.tools[0].tcp_in_flange)).normalized();
     scatter += u * u.transpose();
-    tilt += std::acos(std::abs(u.z())) * kRadToDeg;
-    ++n;
+    ++poses;
   }
-  const Eigen::Vector3d ev =
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter / n).eigenvalues();
-  std::printf("\n  %s spread: eig %.4f %.4f, mean tilt %.1f deg\n", label, ev(0), ev(1), tilt / n);
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter / poses).eigenvalues()(0);
 }
 
-int EnvInt(const char* name, int fallback) {
-  const char* v = std::getenv(name);
-  return v ? std::atoi(v) : fallback;
-}
-
-TEST(RobotNoisePlanAccuracyTest, Measure) {
+ProcedureOptions BudgetOptions() {
   ProcedureOptions options;
   options.plan = PlanKind::kMinimal;
-  options.target_mm = EnvInt("H17_TARGET_UM", 20) * 1e-3;
-  const int cells = EnvInt("H17_CELLS", 10);
-  const int trials = EnvInt("H17_TRIALS", 0);
-  for (int c = 0; c < cells; ++c) {
+  options.target_mm = 0.001;  // Unreachable: both plans take the whole budget.
+  return options;
+}
+
+// On 20 long-tool cells, the predicted tool precision under the true noise
+// (the CRLB of each plan's nominal run). Measured: exact-robot / robot-aware
+// RMS over the cells 0.0863 / 0.0541 mm = 1.60, per cell 1.06 to 2.11. The
+// nominal runs are noise-free, so these numbers have no Monte Carlo error;
+// the bound 1.45 is the Monte Carlo test's below, and every cell must gain.
+// Why: for a located TCP the tool block of the information,
+// R_F^T R_S C^-1 R_S^T R_F = (sigma^2 I + sigma_p^2 I + sigma_rot^2 [t]x [t]x^T)^-1
+// with isotropic sensor noise, is the same at every pose: precise along the
+// tool (0.0071 mm), poor across it (0.052 mm). The gain comes through the
+// sensor position, common to all poses: the robot-aware plan turns the
+// tool's axis about in {S} so that its precise component sees p_S from
+// several directions (the smallest eigenvalue of the axes' scatter, mean
+// over the cells, 0.045 against 0.0059 for the exact-robot plan, whose poses
+// keep the tool near its start direction and repeat poses). The planner
+// gets there from either place it uses the robot's noise: with it only in
+// the candidates' information (InformationOf), or only in the data's
+// (PlanningModel::Update), the ratio is 1.60 and 1.64; without both it is 1,
+// and this test fails.
+TEST(RobotNoisePlanAccuracyTest, RobotAwarePlanIsMorePreciseUnderTheTrueNoise) {
+  const ProcedureOptions options = BudgetOptions();
+  double sum_sq[2] = {0.0, 0.0}, spread[2] = {0.0, 0.0};
+  constexpr int kCells = 20;
+  for (int c = 0; c < kCells; ++c) {
     const Scenario cell = LongToolCell(1700 + c);
-    Precision pred[2];
+    double rmse[2];
     for (int aware = 0; aware < 2; ++aware) {
       const ProcedureResult nominal = RunMinimal(cell, aware, false, 1, options);
-      if (!nominal.status.ok()) {
-        std::printf("cell %d %s nominal: %s\n", c, aware ? "aware" : "exact",
-                    nominal.status.message().c_str());
-        for (const ExecutedStep& st : nominal.steps) {
-          if (st.kind != ExecutedStep::Kind::kMoveFlange) continue;
-          const Eigen::Vector3d a = cell.base_from_sensor.rotation.conjugate() *
-                                    (st.flange.rotation * cell.tools[0].tcp_in_flange);
-          std::printf("   move %s tilt %.1f\n", st.stage.c_str(),
-                      std::acos(std::abs(a.z()) / a.norm()) * kRadToDeg);
+      ASSERT_TRUE(nominal.status.ok()) << "cell " << c << ": " << nominal.status.message();
+      EXPECT_EQ(nominal.robot_poses, options.max_robot_poses);
+      rmse[aware] = PredictedToolRmse(nominal.session);
+      sum_sq[aware] += rmse[aware] * rmse[aware];
+      spread[aware] += AxisSpread(cell, nominal.session) / kCells;
+    }
+    EXPECT_GT(rmse[0], rmse[1]) << "cell " << c;
+  }
+  const double exact = std::sqrt(sum_sq[0] / kCells), aware = std::sqrt(sum_sq[1] / kCells);
+  std::printf(
+      "predicted tool RMSE under the true noise, %d cells: exact-robot plan %.5f mm, "
+      "robot-aware %.5f mm (ratio %.3f); tool axis spread %.4f / %.4f\n",
+      kCells, exact, aware, exact / aware, spread[0], spread[1]);
+  EXPECT_GE(exact / aware, 1.45);
+  EXPECT_GT(spread[1], 2.0 * spread[0]);
+}
+
+// The Monte Carlo on 6 of the cells, 200 runs each: the robot-aware plan run
+// adaptively on the noisy cell, the exact-robot plan's nominal poses
+// commanded open loop (run adaptively on a noisy robot, its innovation gate
+// stops it: 0 to 3 of 200 runs completed per cell). Each estimate declares
+// the true robot noise. The RMSE of 200 3-dof errors has a relative standard
+// error of 1 / sqrt(2 * 3 * 200) = 2.9%, so 15% per cell is five of them;
+// pooled over 1200 errors 1.2%, and the ratio of two 1.7%. Measured: pooled
+// exact / aware 0.0851 / 0.0526 mm = 1.62; 1.45 is six standard errors
+// below it, and far above 1, where a planner that stopped preferring these
+// poses would land. The robot-aware plan's prediction against its spread:
+// 0.94 to 1.07 per cell (the
+// exact-robot plan's open-loop replay against its own: 0.93 to 1.04).
+TEST(RobotNoisePlanAccuracyTest, MonteCarloConfirmsAndMatchesThePrediction) {
+  const ProcedureOptions options = BudgetOptions();
+  constexpr int kCells = 6, kTrials = 200;
+  double sum_sq[2] = {0.0, 0.0};
+  int runs[2] = {0, 0};
+  for (int c = 0; c < kCells; ++c) {
+    const Scenario cell = LongToolCell(1700 + c);
+    for (int aware = 0; aware < 2; ++aware) {
+      const ProcedureResult nominal = RunMinimal(cell, aware, false, 1, options);
+      ASSERT_TRUE(nominal.status.ok()) << "cell " << c << ": " << nominal.status.message();
+      const double predicted = PredictedToolRmse(nominal.session);
+      double cell_sq = 0.0;
+      int n = 0;
+      for (int trial = 0; trial < kTrials; ++trial) {
+        Session session;
+        if (aware) {
+          const ProcedureResult run = RunMinimal(cell, true, true, 100000 + trial, options);
+          EXPECT_TRUE(run.status.ok())
+              << "cell " << c << " trial " << trial << ": " << run.status.message();
+          if (!run.status.ok()) continue;
+          session = run.session;
+        } else {
+          session = ReplayNoisy(cell, nominal, 100000 + trial);
         }
-        continue;
-      }
-      pred[aware] = Predicted(nominal.session);
-      std::printf("cell %d %s: predicted tool %.5f mm, rot %.5f deg, height %.5f mm, pos %.5f mm\n",
-                  c, aware ? "aware" : "exact", pred[aware].tool_mm, pred[aware].rot_deg,
-                  pred[aware].height_mm, pred[aware].position_mm);
-      PrintPoses(aware ? "aware" : "exact", cell, nominal);
-      if (trials == 0) continue;
-      double sum_t = 0, sum_r = 0, sum_p = 0;
-      int n = 0, completed = 0;
-      for (int trial = 0; trial < trials; ++trial) {
-        const ProcedureResult noisy = RunMinimal(cell, aware, true, 100000 + trial, options);
-        completed += noisy.status.ok();
-        if (aware && !noisy.status.ok())
-          std::printf("  aware trial %d: %s\n", trial, noisy.status.message().c_str());
-        if (aware && !noisy.status.ok() && EnvInt("H17_DEBUG", 0))
-          for (const ExecutedStep& st : noisy.steps) {
-            const Eigen::Vector3d a = cell.base_from_sensor.rotation.conjugate() *
-                                      (st.flange.rotation * cell.tools[0].tcp_in_flange);
-            if (st.kind == ExecutedStep::Kind::kMoveFlange)
-              std::printf(
-                  "    move %s tilt %.1f rot from start %.1f deg\n", st.stage.c_str(),
-                  std::acos(std::abs(a.z()) / a.norm()) * kRadToDeg,
-                  RotationErrorDeg(st.flange.rotation, cell.start_base_from_flange.rotation));
-            if (st.kind == ExecutedStep::Kind::kLocate)
-              std::printf("    locate sigma %.3f %.3f %.3f miss %.3f p95 %.3g\n",
-                          st.predicted_sigma.x(), st.predicted_sigma.y(), st.predicted_sigma.z(),
-                          (st.located_tcp - st.predicted_tcp).norm(), st.predicted_tool_p95_mm);
-          }
-        const Session replayed = ReplayNoisy(cell, nominal, 100000 + trial);
-        const StatusOr<CalibrationResult> r =
-            Estimate(EnvInt("H17_ADAPTIVE", 0) ? noisy.session : replayed, EstimateOptions());
+        const StatusOr<CalibrationResult> r = Estimate(session, EstimateOptions());
+        EXPECT_TRUE(r.ok()) << "cell " << c << " trial " << trial << ": " << r.status().message();
         if (!r.ok()) continue;
-        sum_t += r->truth_error->tool_offset_mm[0].second.squaredNorm();
-        sum_r += r->truth_error->sensor_rot_deg * r->truth_error->sensor_rot_deg;
-        sum_p += r->truth_error->sensor_p_mm * r->truth_error->sensor_p_mm;
+        cell_sq += r->truth_error->tool_offset_mm[0].second.squaredNorm();
         ++n;
       }
-      std::printf("  adaptive completed %d/%d\n", completed, trials);
-      std::printf("  MC %d/%d: tool %.5f mm (ratio %.3f), rot %.5f deg, pos %.5f mm\n", n, trials,
-                  std::sqrt(sum_t / n), std::sqrt(sum_t / n) / pred[aware].tool_mm,
-                  std::sqrt(sum_r / n), std::sqrt(sum_p / n));
+      ASSERT_GT(n, 0);
+      const double observed = std::sqrt(cell_sq / n);
+      std::printf("cell %d %s: predicted %.5f mm, Monte Carlo %.5f mm over %d (ratio %.3f)\n", c,
+                  aware ? "robot-aware" : "exact-robot", predicted, observed, n,
+                  observed / predicted);
+      EXPECT_NEAR(observed / predicted, 1.0, 0.15) << "cell " << c << (aware ? " aware" : " exact");
+      sum_sq[aware] += cell_sq;
+      runs[aware] += n;
     }
-    std::printf("cell %d: exact/aware predicted tool %.3f\n", c, pred[0].tool_mm / pred[1].tool_mm);
   }
+  const double exact = std::sqrt(sum_sq[0] / runs[0]), aware = std::sqrt(sum_sq[1] / runs[1]);
+  std::printf("Monte Carlo tool RMSE: exact-robot plan %.5f mm, robot-aware %.5f mm (ratio %.3f)\n",
+              exact, aware, exact / aware);
+  EXPECT_GE(exact / aware, 1.45);
 }
 
 }  // namespace
