@@ -255,6 +255,38 @@ TEST(ProcedureTest, InnovationGateStopsAtTheMoveOfABumpJustBeyondKPlus2Sigma) {
   EXPECT_GT(moves, bumped_move) << inside.status.message();  // Passed the gate at the move.
 }
 
+// Robot noise in the planner (issue 17): the tool block of the information a
+// located TCP adds is R_F^T R_S C^-1 R_S^T R_F, with
+// C = S / k + R_S^T (sigma_p^2 I + sigma_rot^2 [a]x [a]x^T) R_S and a = R_F t.
+// With isotropic sensor noise S = sigma^2 I it is
+// (sigma^2 / k I + sigma_p^2 I + sigma_rot^2 [t]x [t]x^T)^-1 at every pose: for
+// the model's tool before any locate, t = (0, 0, 300) (the prior's mean),
+// diag(1 / (v + sigma_rot^2 300^2), the same, 1 / v) with
+// v = sigma^2 / k + sigma_p^2. So poses differ only through the sensor's
+// unknowns (docs/PLANNER.md, "Measured with robot noise").
+TEST(ProcedureTest, ToolInformationOfALocatedTcpWithRobotNoiseIsTheSameAtEveryPose) {
+  Session skeleton = PaperScenario(0.01).SessionSkeleton();
+  skeleton.sensor.sigma_tcp_xyz = Eigen::Vector3d::Constant(0.005);
+  skeleton.robot = RobotNoise{0.005, 0.01};
+  const PlanningModel model(skeleton, PlanningPrior());
+  const int t = model.OffsetIndex(0);
+  ASSERT_GE(t, 0);
+  const double rot = 0.01 * kDegToRad;
+  for (int locates : {1, 4}) {
+    const double v = 0.005 * 0.005 / locates + 0.005 * 0.005;
+    const Eigen::Vector3d expected(1.0 / (v + rot * rot * 300.0 * 300.0),
+                                   1.0 / (v + rot * rot * 300.0 * 300.0), 1.0 / v);
+    for (const Eigen::Matrix3d& rotation : {Eigen::Matrix3d(Eigen::Matrix3d::Identity()), RotX(kPi),
+                                            Eigen::Matrix3d(RotX(kPi) * RotY(0.6) * RotZ(1.1))}) {
+      const Pose flange(Eigen::Quaterniond(rotation), Eigen::Vector3d(100.0, 20.0, 500.0));
+      const Eigen::Matrix3d block = model.InformationOf(flange, 0, locates).block<3, 3>(t, t);
+      EXPECT_LT((block - Eigen::Matrix3d(expected.asDiagonal())).norm(), 1e-9 * expected.z())
+          << "locates " << locates << "\n"
+          << block;
+    }
+  }
+}
+
 TEST(ProcedureTest, InfeasiblePosesAreRefusedBeforeTheMove) {
   // A sensor travel too small for the paper's translations: the plan must
   // shrink them or say why, and never command a move the cell refuses.
