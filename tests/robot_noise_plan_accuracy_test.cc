@@ -4,8 +4,9 @@
 // robot's rotation noise dominates (docs/PLANNER.md has the numbers).
 //
 // Both plans get a target they cannot reach (0.001 mm), so both take the
-// budget of 8 robot poses and 4 locates a pose (8 at the last): the
-// difference is the choice of poses, not where the plan stops. With the
+// budget of 8 robot poses (one locate a pose until the tool is determined,
+// then 4, 8 at the last): the difference is the choice of poses, not where
+// the plan stops. With the
 // default target the exact-robot plan also stops early, at 6 poses, sure it
 // has reached 0.017 mm.
 #include <gtest/gtest.h>
