@@ -83,6 +83,8 @@ std::string ResultSummary(const std::string& name, const CalibrationResult& r) {
     for (const auto& id : r.residuals.outliers) out << " " << id;
   }
   out << "\n";
+  for (const auto& [key, note] : r.notes)
+    if (key == "noise_components") out << "  noise " << note << "\n";
   for (const auto& u : r.unobservable) out << "  unobservable: " << u << "\n";
   for (const auto& w : r.warnings) out << "  warning: " << w << "\n";
   if (r.truth_error) {

@@ -308,6 +308,14 @@ StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
     with_noise.sigma_tcp = noise_of.sigma_tcp;
     with_noise.sigma_edge = noise_of.sigma_edge;
     CalibrationProblem robot(noisy, x, with_noise);
+    // An actuated sensor's edges respond to the robot's error nonlinearly
+    // (a robot shift per stay): to first order, as the components take it,
+    // their noise comes out 10% low and the tool's NEES 60% high.
+    if (robot.has_robot_shifts())
+      return Status::InvalidInput(
+          "the robot's pose noise is estimated from located TCPs and latched edges, not from an "
+          "actuated sensor's raw edges: estimate it with the located TCPs (method joint), then "
+          "declare it as robot for joint-edges");
     ceres::Solver::Summary summary;
     JointEstimate solve;
     BEAMCAL_RETURN_IF_ERROR(SolveRewhitened(options.solver, &robot, &summary, &solve));

@@ -100,6 +100,35 @@ TEST_F(CliEstimateTest, FolderOfSessionsWritesOneResultEach) {
   EXPECT_EQ(RunBeamcal("estimate --session=" + Path("in") + " --out=" + Path("in")).exit_code, 2);
 }
 
+// --estimate-robot-noise: a session of a noisy robot that does not say so
+// is answered with the robot's noise estimated (notes.noise_components);
+// a session that declares it, a method without a joint fit, and an actuated
+// sensor's raw edges are exit 2.
+TEST_F(CliEstimateTest, EstimateRobotNoise) {
+  const CommandOutput sim = RunBeamcal(
+      "simulate --scenario=paper --plan=paper --seed=3 --robot-mm=0.02 --robot-deg=0.005 --out=" +
+      Path("declared.json"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  StatusOr<Session> session = ReadSessionFile(Path("declared.json"));
+  ASSERT_TRUE(session.ok() && session->robot.has_value());
+  session->robot.reset();
+  ASSERT_TRUE(WriteSessionFile(*session, Path("s.json")).ok());
+  const std::string estimate = "estimate --estimate-robot-noise --session=";
+  const CommandOutput r = RunBeamcal(estimate + Path("s.json") + " --out=" + Path("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const StatusOr<CalibrationResult> result = ReadResultFile(Path("r.json"));
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  const auto note = std::find_if(result->notes.begin(), result->notes.end(),
+                                 [](const auto& n) { return n.first == "noise_components"; });
+  ASSERT_NE(note, result->notes.end());
+  EXPECT_NE(note->second.find("robot.sigma_p"), std::string::npos) << note->second;
+  EXPECT_EQ(RunBeamcal(estimate + Path("declared.json")).exit_code, 2);
+  EXPECT_EQ(RunBeamcal(estimate + Path("s.json") + " --method=linear").exit_code, 2);
+  const CommandOutput edges = RunBeamcal(estimate + Path("s.json") + " --method=joint-edges");
+  EXPECT_EQ(edges.exit_code, 2);
+  EXPECT_NE(edges.err.find("method joint"), std::string::npos) << edges.err;
+}
+
 TEST_F(CliEstimateTest, PlanAndDemo) {
   const CommandOutput plan =
       RunBeamcal("plan --scenario=paper --plan=minimal --out=" + Path("plan.json"));

@@ -6,6 +6,7 @@
 
 #include <random>
 
+#include "bench/simulation.h"
 #include "core/geometry.h"
 #include "sim/scenario.h"
 #include "tests/synthetic.h"
@@ -122,6 +123,44 @@ TEST(NoiseComponentsTest, RefusesASessionThatDeclaresRobotNoise) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
   EXPECT_NE(r.status().message().find("declares the robot's pose noise"), std::string::npos);
+}
+
+// The paper's procedure: each locate's edges share the robot's error, which
+// they answer nonlinearly (a robot shift per stay, docs/ESTIMATION.md).
+// The components from them would be first order (measured over 200 random
+// cells: robot.sigma_p 13% low, tool NEES 4.8 for 3): refused, naming the
+// way that works; the same session's located TCPs give the components.
+TEST(NoiseComponentsTest, AnActuatedSensorsEdgesAreRefusedItsLocatedTcpsAnswered) {
+  SimulationOptions o;
+  o.scenario = "random";
+  o.seed = 7000;
+  o.cell.robot_repeatability_mm = 0.02;
+  o.cell.robot_repeatability_deg = 0.005;
+  const StatusOr<SimulationRun> run = Simulate(o);
+  ASSERT_TRUE(run.ok() && run->procedure.status.ok());
+  Session session = run->trial.session;
+  session.robot.reset();
+  JointEstimatorOptions edges;
+  edges.measurements = MeasurementKind::kEdges;
+  const StatusOr<CalibrationResult> refused = EstimateJointWithNoiseComponents(session, edges);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidInput);
+  EXPECT_NE(refused.status().message().find("method joint"), std::string::npos);
+  NoiseComponents c;
+  const StatusOr<CalibrationResult> points =
+      EstimateJointWithNoiseComponents(session, JointEstimatorOptions(), {}, &c);
+  ASSERT_TRUE(points.ok()) << points.status().message();
+  EXPECT_EQ(points->method, "joint");
+  // One session: each robot variance within 4 of its reported standard
+  // errors of the truth.
+  ASSERT_EQ(c.components.size(), 2u);
+  const double truths[] = {0.02 * 0.02, std::pow(0.005 * kDegToRad, 2)};
+  for (int k = 0; k < 2; ++k) {
+    ASSERT_TRUE(c.components[k].variance_sigma.has_value()) << c.components[k].name;
+    EXPECT_NEAR(c.components[k].variance, truths[k], 4.0 * *c.components[k].variance_sigma)
+        << c.components[k].name;
+  }
+  EXPECT_NE(points->notes.back().second.find("robot.sigma_rot_deg"), std::string::npos);
 }
 
 }  // namespace

@@ -384,7 +384,9 @@ TEST(ProcedureTest, ALoggedSessionIsReplayedAndTheRunGoesOn) {
                 1e-6);
     }
     // Replayed locates cost the cell nothing.
-    if (logged == n) EXPECT_EQ(elapsed, 0.0);
+    if (logged == n) {
+      EXPECT_EQ(elapsed, 0.0);
+    }
   }
   Session other = full.session;
   other.observations.resize(3);
