@@ -62,9 +62,8 @@ RobotNoise AsRobotNoise(const Eigen::Vector3d& variance) {
   return {std::sqrt(variance(kRobotPosition)), std::sqrt(variance(kRobotRotation)) * kRadToDeg};
 }
 
-// The session as a problem at `variance`: the robot noise declared, the
-// sensor's sigma scaled where it is estimated (to `sensor_scale` times the
-// start's unit).
+// The session with the noise at `variance` declared: the robot's, and the
+// sensor's sigma where it is estimated.
 Session WithNoise(const Session& session, const Eigen::Vector3d& variance, bool sensor_estimated,
                   double sensor_sigma) {
   Session s = session;
@@ -77,34 +76,37 @@ Session WithNoise(const Session& session, const Eigen::Vector3d& variance, bool 
   return s;
 }
 
-// The components that are not held and that the data tell apart: the
-// smallest eigenvalue of their normalized information above the tolerance.
-bool Separable(const Eigen::Matrix3d& information, const std::array<bool, 3>& free,
-               double tolerance) {
+// The sources not held, and the information among them.
+std::vector<int> FreeIndex(const std::array<bool, 3>& free) {
   std::vector<int> index;
   for (int k = 0; k < 3; ++k)
     if (free[k]) index.push_back(k);
+  return index;
+}
+Eigen::MatrixXd FreeBlock(const Eigen::Matrix3d& information, const std::vector<int>& index) {
   Eigen::MatrixXd f(index.size(), index.size());
   for (size_t i = 0; i < index.size(); ++i)
-    for (size_t j = 0; j < index.size(); ++j) {
-      const double d = std::sqrt(information(index[i], index[i]) * information(index[j], index[j]));
-      f(i, j) = d > 0.0 ? information(index[i], index[j]) / d : (i == j ? 0.0 : 1.0);
-    }
-  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(f).eigenvalues().minCoeff() > tolerance;
+    for (size_t j = 0; j < index.size(); ++j) f(i, j) = information(index[i], index[j]);
+  return f;
 }
 
-// information^-1 score over the free components (0 for the others).
+// Whether the data tell the free sources apart: the smallest eigenvalue of
+// their information, scaled to unit diagonal, above the tolerance.
+bool Separable(const Eigen::Matrix3d& information, const std::array<bool, 3>& free,
+               double tolerance) {
+  const Eigen::MatrixXd f = FreeBlock(information, FreeIndex(free));
+  const Eigen::VectorXd d = f.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(d.asDiagonal() * f * d.asDiagonal())
+             .eigenvalues()
+             .minCoeff() > tolerance;
+}
+
+// Fisher scoring's step, information^-1 score, over the free sources.
 Eigen::Vector3d ScoringStep(const ComponentStep& step, const std::array<bool, 3>& free) {
-  std::vector<int> index;
-  for (int k = 0; k < 3; ++k)
-    if (free[k]) index.push_back(k);
-  Eigen::MatrixXd f(index.size(), index.size());
+  const std::vector<int> index = FreeIndex(free);
   Eigen::VectorXd g(index.size());
-  for (size_t i = 0; i < index.size(); ++i) {
-    g(i) = step.score(index[i]);
-    for (size_t j = 0; j < index.size(); ++j) f(i, j) = step.information(index[i], index[j]);
-  }
-  const Eigen::VectorXd d = ScaledInverse(f) * g;
+  for (size_t i = 0; i < index.size(); ++i) g(i) = step.score(index[i]);
+  const Eigen::VectorXd d = ScaledInverse(FreeBlock(step.information, index)) * g;
   Eigen::Vector3d delta = Eigen::Vector3d::Zero();
   for (size_t i = 0; i < index.size(); ++i) delta(index[i]) = d(i);
   return delta;
@@ -241,16 +243,36 @@ StatusOr<ComponentStep> VarianceComponentStep(CalibrationProblem* robot, Calibra
   return step;
 }
 
-StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
-    const Session& session, const JointEstimatorOptions& options,
-    const NoiseComponentsOptions& components_options, NoiseComponents* components) {
-  BEAMCAL_RETURN_IF_ERROR(components_options.Check());
-  if (session.HasRobotNoise())
-    return Status::InvalidInput(
-        "robot: the session declares the robot's pose noise; its estimate from the residuals is "
-        "for a robot whose noise is unknown (leave one out)");
-  // A first fit with every noise unknown: its outliers and values, and the
-  // level of all the noise together, the components' start.
+namespace {
+
+// What the iteration carries: the sources' variances (the sensor's relative
+// to sensor_sigma, folded into it each step), which are free, and the
+// problem's options and values.
+struct ComponentState {
+  Eigen::Vector3d variance;
+  std::array<bool, 3> free = {false, true, true};
+  bool sensor_estimated = false;
+  double sensor_sigma = 0.0;  // mm, where estimated.
+  ProblemOptions problem;
+  CalibrationParameters x;
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  int iterations = 0;
+
+  Session Noisy(const Session& session) const {
+    return WithNoise(session, variance, sensor_estimated, sensor_sigma);
+  }
+  void FoldSensor() {
+    if (!sensor_estimated) return;
+    sensor_sigma *= std::sqrt(variance(kSensor));
+    variance(kSensor) = 1.0;
+  }
+};
+
+// A first fit with every noise unknown (one variance factor): its outliers
+// stay out, its values start the iteration, and a third of its noise level
+// starts each source (the sensor at its sigma where declared).
+StatusOr<ComponentState> StartComponents(const Session& session,
+                                         const JointEstimatorOptions& options) {
   Session unknown = session;
   unknown.sensor.sigma_tcp.reset();
   unknown.sensor.sigma_tcp_xyz.reset();
@@ -263,142 +285,160 @@ StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
   const bool any_edges = std::count(uses_edges.begin(), uses_edges.end(), true) > 0;
   const bool points_known = session.sensor.TcpSigma().has_value();
   const bool edges_known = session.sensor.sigma_edge.has_value();
-  const bool sensor_estimated = !(any_points && points_known) && !(any_edges && edges_known);
-  if (!sensor_estimated && ((any_points && !points_known) || (any_edges && !edges_known)))
+  ComponentState c;
+  c.sensor_estimated = !(any_points && points_known) && !(any_edges && edges_known);
+  if (!c.sensor_estimated && ((any_points && !points_known) || (any_edges && !edges_known)))
     return Status::InvalidInput(
         "sensor: the session declares the noise of some of its measurements (sigma_tcp or "
         "sigma_edge) but not of the others; one sensor component is estimated, or none");
   const double total =
       std::sqrt(first.variance_factor) * (any_points ? first.sigma_tcp.mean() : first.sigma_edge);
-  const double tool_length = first.parameters.tcp_in_flange.empty()
-                                 ? 100.0
-                                 : std::max(1.0, first.parameters.tcp_in_flange[0].norm());
-  // Every source starts at a third of the whole, the sensor at its sigma
-  // where declared.
-  double sensor_sigma = total;
-  Eigen::Vector3d variance(1.0, std::max(kFloorP2, total * total / 3.0),
-                           std::max(kFloorRot2, total * total / 3.0 / (tool_length * tool_length)));
-  if (sensor_estimated) variance(kSensor) = 1.0 / 3.0;
-  std::array<bool, 3> free = {sensor_estimated, true, true};
-  ProblemOptions problem_options;
-  problem_options.measurements = options.measurements;
-  problem_options.estimate_radius = options.estimate_radius;
-  problem_options.estimate_latency = options.estimate_latency;
-  problem_options.drop_point.assign(session.observations.size(), false);
-  problem_options.drop_edge.resize(session.observations.size());
+  const double lever = first.parameters.tcp_in_flange.empty()
+                           ? 100.0
+                           : std::max(1.0, first.parameters.tcp_in_flange[0].norm());
+  c.variance =
+      Eigen::Vector3d(c.sensor_estimated ? 1.0 / 3.0 : 1.0, std::max(kFloorP2, total * total / 3.0),
+                      std::max(kFloorRot2, total * total / 3.0 / (lever * lever)));
+  c.free[kSensor] = c.sensor_estimated;
+  c.sensor_sigma = total;
+  c.x = first.parameters;
+  c.problem.measurements = options.measurements;
+  c.problem.estimate_radius = options.estimate_radius;
+  c.problem.estimate_latency = options.estimate_latency;
+  c.problem.drop_point.assign(session.observations.size(), false);
+  c.problem.drop_edge.resize(session.observations.size());
   for (size_t i = 0; i < session.observations.size(); ++i)
-    problem_options.drop_edge[i].assign(session.observations[i].edges.size(), false);
+    c.problem.drop_edge[i].assign(session.observations[i].edges.size(), false);
   for (int i : first.outliers) {
-    problem_options.drop_point[i] = true;
-    problem_options.drop_edge[i].assign(session.observations[i].edges.size(), true);
+    c.problem.drop_point[i] = true;
+    c.problem.drop_edge[i].assign(session.observations[i].edges.size(), true);
   }
-  NoiseComponents found;
-  CalibrationParameters x = first.parameters;
-  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
-  for (int iteration = 0;; ++iteration) {
-    // The problem at the current noise: its sensor's unit is sensor_sigma
-    // times variance(kSensor), folded into the sigma each round.
-    if (sensor_estimated) {
-      sensor_sigma *= std::sqrt(variance(kSensor));
-      variance(kSensor) = 1.0;
-    }
-    const Session noisy = WithNoise(session, variance, sensor_estimated, sensor_sigma);
-    ProblemOptions with_noise = problem_options;
-    const ProblemOptions noise_of = ProblemOptions::WithNoiseOf(noisy);
-    with_noise.sigma_tcp = noise_of.sigma_tcp;
-    with_noise.sigma_edge = noise_of.sigma_edge;
-    CalibrationProblem robot(noisy, x, with_noise);
-    // An actuated sensor's edges respond to the robot's error nonlinearly
-    // (a robot shift per stay): to first order, as the components take it,
-    // their noise comes out 10% low and the tool's NEES 60% high.
-    if (robot.has_robot_shifts())
-      return Status::InvalidInput(
-          "the robot's pose noise is estimated from located TCPs and latched edges, not from an "
-          "actuated sensor's raw edges: estimate it with the located TCPs (method joint), then "
-          "declare it as robot for joint-edges");
-    ceres::Solver::Summary summary;
-    JointEstimate solve;
-    BEAMCAL_RETURN_IF_ERROR(SolveRewhitened(options.solver, &robot, &summary, &solve));
-    x = robot.Parameters();
-    ProblemOptions sensor_only = with_noise;
-    sensor_only.robot_noise = false;
-    CalibrationProblem sensor(noisy, x, sensor_only);
-    StatusOr<ComponentStep> step = VarianceComponentStep(&robot, &sensor, variance);
+  return c;
+}
+
+// The estimate at the current noise, and the components' score and
+// information there.
+StatusOr<ComponentStep> SolveAndStep(const Session& session, const JointEstimatorOptions& options,
+                                     ComponentState* c) {
+  const Session noisy = c->Noisy(session);
+  ProblemOptions with_noise = c->problem;
+  const ProblemOptions noise_of = ProblemOptions::WithNoiseOf(noisy);
+  with_noise.sigma_tcp = noise_of.sigma_tcp;
+  with_noise.sigma_edge = noise_of.sigma_edge;
+  CalibrationProblem robot(noisy, c->x, with_noise);
+  // An actuated sensor's edges respond to the robot's error nonlinearly (a
+  // robot shift per stay): to first order, as the components take it, the
+  // robot's noise came out 13% low and the tool's NEES 60% high.
+  if (robot.has_robot_shifts())
+    return Status::InvalidInput(
+        "the robot's pose noise is estimated from located TCPs and latched edges, not from an "
+        "actuated sensor's raw edges: estimate it with the located TCPs (method joint), then "
+        "declare it as robot for joint-edges");
+  ceres::Solver::Summary summary;
+  JointEstimate solve;
+  BEAMCAL_RETURN_IF_ERROR(SolveRewhitened(options.solver, &robot, &summary, &solve));
+  c->x = robot.Parameters();
+  ProblemOptions sensor_only = with_noise;
+  sensor_only.robot_noise = false;
+  CalibrationProblem sensor(noisy, c->x, sensor_only);
+  return VarianceComponentStep(&robot, &sensor, c->variance);
+}
+
+// Fisher scoring until no free sigma moves by more than the tolerance,
+// projected on the floors: a variance the data put at 0 (the REML maximum
+// on the boundary) stops at its floor rather than crawl toward it. After the
+// first step, the robot's position is held where an estimated sensor's noise
+// cannot be told from it.
+Status IterateComponents(const Session& session, const JointEstimatorOptions& options,
+                         const NoiseComponentsOptions& components_options, ComponentState* c) {
+  for (;;) {
+    c->FoldSensor();
+    StatusOr<ComponentStep> step = SolveAndStep(session, options, c);
     if (!step.ok()) return step.status();
-    information = step->information;
-    found.iterations = iteration + 1;
-    // Sources the data cannot tell apart: the robot's position from an
-    // estimated sensor's (both isotropic where no pose holds two locates).
-    if (iteration == 0) {
-      if (free[kSensor] &&
-          !Separable(information, free, components_options.separability_tolerance)) {
-        free[kRobotPosition] = false;
-        variance(kRobotPosition) = kFloorP2;
+    c->information = step->information;
+    if (++c->iterations == 1) {
+      const double tolerance = components_options.separability_tolerance;
+      if (c->free[kSensor] && !Separable(c->information, c->free, tolerance)) {
+        c->free[kRobotPosition] = false;
+        c->variance(kRobotPosition) = kFloorP2;
       }
-      if (!Separable(information, free, components_options.separability_tolerance))
+      if (!Separable(c->information, c->free, tolerance))
         return Status::Unobservable(
             "the residuals cannot tell the sources of their noise apart (sensor, robot position, "
             "robot rotation): declare the sensor's sigma or the robot's");
     }
-    // Fisher scoring, projected on the floors: a variance the data put at 0
-    // (the REML maximum on the boundary) stops at its floor rather than
-    // crawl toward it.
-    const Eigen::Vector3d scoring = variance + ScoringStep(*step, free);
+    const Eigen::Vector3d scoring = c->variance + ScoringStep(*step, c->free);
     double change = 0.0;
-    for (int k = 0; k < 3; ++k) {
-      if (!free[k]) continue;
+    for (int k : FreeIndex(c->free)) {
       const double next = std::max(kFloors[k], scoring(k));
-      change = std::max(change, std::abs(std::sqrt(next / variance(k)) - 1.0));
-      variance(k) = next;
+      change = std::max(change, std::abs(std::sqrt(next / c->variance(k)) - 1.0));
+      c->variance(k) = next;
     }
     if (!std::isfinite(change))
       return Status::NotConverged("variance components: the estimate is not finite");
     if (change < components_options.tolerance) break;
-    if (found.iterations >= components_options.max_iterations)
+    if (c->iterations >= components_options.max_iterations)
       return Status::NotConverged("variance components: not settled after " +
-                                  std::to_string(found.iterations) + " iterations (last change " +
+                                  std::to_string(c->iterations) + " iterations (last change " +
                                   std::to_string(change) + ")");
   }
-  if (sensor_estimated) {
-    sensor_sigma *= std::sqrt(variance(kSensor));
-    variance(kSensor) = 1.0;
-  }
-  // The standard errors of the free components' variances.
-  std::vector<int> index;
-  for (int k = 0; k < 3; ++k)
-    if (free[k]) index.push_back(k);
-  Eigen::MatrixXd f(index.size(), index.size());
-  for (size_t i = 0; i < index.size(); ++i)
-    for (size_t j = 0; j < index.size(); ++j) f(i, j) = information(index[i], index[j]);
-  const Eigen::MatrixXd covariance = ScaledInverse(f);
-  for (int k = 0; k < 3; ++k) {
-    if (k == kSensor && !sensor_estimated) continue;
-    NoiseComponent c;
-    c.name = kNames[k];
-    c.variance = k == kSensor ? sensor_sigma * sensor_sigma : variance(k);
-    c.separable = free[k];
+  c->FoldSensor();
+  return Status::Ok();
+}
+
+// The sources as found, with the standard errors of the free ones'
+// variances (the inverse information).
+NoiseComponents Components(const ComponentState& c, const Session& session,
+                           const JointEstimatorOptions& options) {
+  NoiseComponents found;
+  const std::vector<int> index = FreeIndex(c.free);
+  const Eigen::MatrixXd covariance = ScaledInverse(FreeBlock(c.information, index));
+  for (int k = c.sensor_estimated ? 0 : 1; k < 3; ++k) {
+    NoiseComponent component;
+    component.name = kNames[k];
+    // The sensor's variance is in units of its sigma squared.
+    const double unit = k == kSensor ? c.sensor_sigma * c.sensor_sigma : 1.0;
+    component.variance = c.variance(k) * unit;
+    component.separable = c.free[k];
     const auto at = std::find(index.begin(), index.end(), k);
-    if (at != index.end()) {
-      const int i = static_cast<int>(at - index.begin());
-      // The sensor's variance is in units of its sigma squared.
-      const double unit = k == kSensor ? sensor_sigma * sensor_sigma : 1.0;
-      if (covariance(i, i) > 0.0) c.variance_sigma = std::sqrt(covariance(i, i)) * unit;
-    }
-    found.components.push_back(c);
+    if (at != index.end() && covariance(at - index.begin(), at - index.begin()) > 0.0)
+      component.variance_sigma =
+          std::sqrt(covariance(at - index.begin(), at - index.begin())) * unit;
+    found.components.push_back(component);
   }
-  found.robot = AsRobotNoise(variance);
-  if (sensor_estimated) {
-    if (any_points) found.sigma_tcp = Eigen::Vector3d::Constant(sensor_sigma);
-    if (any_edges) found.sigma_edge = sensor_sigma;
+  found.robot = AsRobotNoise(c.variance);
+  if (c.sensor_estimated) {
+    const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
+    if (std::count(uses_edges.begin(), uses_edges.end(), false) > 0)
+      found.sigma_tcp = Eigen::Vector3d::Constant(c.sensor_sigma);
+    if (std::count(uses_edges.begin(), uses_edges.end(), true) > 0)
+      found.sigma_edge = c.sensor_sigma;
   }
+  found.iterations = c.iterations;
+  return found;
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
+    const Session& session, const JointEstimatorOptions& options,
+    const NoiseComponentsOptions& components_options, NoiseComponents* components) {
+  BEAMCAL_RETURN_IF_ERROR(components_options.Check());
+  if (session.HasRobotNoise())
+    return Status::InvalidInput(
+        "robot: the session declares the robot's pose noise; its estimate from the residuals is "
+        "for a robot whose noise is unknown (leave one out)");
+  StatusOr<ComponentState> state = StartComponents(session, options);
+  if (!state.ok()) return state.status();
+  BEAMCAL_RETURN_IF_ERROR(IterateComponents(session, options, components_options, &*state));
   // The estimate with the noise found declared, from where the components
   // left it.
   JointEstimatorOptions final_options = options;
   final_options.initialization = Initialization::kGiven;
-  final_options.initial = x;
-  StatusOr<CalibrationResult> result =
-      EstimateJoint(WithNoise(session, variance, sensor_estimated, sensor_sigma), final_options);
+  final_options.initial = state->x;
+  StatusOr<CalibrationResult> result = EstimateJoint(state->Noisy(session), final_options);
   if (!result.ok()) return result.status();
+  NoiseComponents found = Components(*state, session, options);
   result->notes.emplace_back("noise_components", Describe(found));
   if (components) *components = std::move(found);
   return result;
