@@ -57,6 +57,22 @@ struct PlannedCheck {
   CheckPlanOptions options;
 };
 
+// --robot-mm and --robot-deg: 0, or a plausible repeatability.
+StatusOr<RobotNoise> RobotFromFlags() {
+  const RobotNoise robot{FLAGS_robot_mm, FLAGS_robot_deg};
+  const bool mm_ok = robot.sigma_p == 0.0 || (robot.sigma_p >= RobotNoise::kMinSigmaMm &&
+                                              robot.sigma_p <= RobotNoise::kMaxSigmaMm);
+  const bool deg_ok =
+      robot.sigma_rot_deg == 0.0 || (robot.sigma_rot_deg >= RobotNoise::kMinSigmaDeg &&
+                                     robot.sigma_rot_deg <= RobotNoise::kMaxSigmaDeg);
+  if (!mm_ok || !deg_ok)
+    return Status::InvalidInput(
+        std::string(mm_ok ? "--robot-deg" : "--robot-mm") + ": not 0 or in [" +
+        FormatNumber("%g", mm_ok ? RobotNoise::kMinSigmaDeg : RobotNoise::kMinSigmaMm) + ", " +
+        FormatNumber("%g", mm_ok ? RobotNoise::kMaxSigmaDeg : RobotNoise::kMaxSigmaMm) + "]");
+  return robot;
+}
+
 StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   if (FLAGS_calibration.empty())
     return Status::InvalidInput("--plan=check needs --calibration=RESULT.json");
@@ -74,6 +90,9 @@ StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   p.options.tool = FLAGS_tool;
   p.options.alpha = FLAGS_alpha;
   p.options.sigma_tcp = CheckPlanSigma(p.scenario.sensor, FLAGS_two_way);
+  StatusOr<RobotNoise> robot = RobotFromFlags();
+  if (!robot.ok()) return robot.status();
+  if (!robot->IsZero()) p.options.robot = *robot;
   BEAMCAL_RETURN_IF_ERROR(p.options.Check());
   StatusOr<CheckPlan> plan = PlanCheck(*calibration, p.options);
   if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
@@ -94,24 +113,27 @@ int RunPlanCheck() {
                        {"flange", json::PoseJson(t.base_from_flange)},
                        {"expected_tcp_S", json::Vec(t.tcp_in_sensor)}});
   const Eigen::Matrix3d& c = plan.prediction.shift_covariance.front();
-  const json::Json doc = {{"format", "beamcal-check-plan"},
-                          {"version", 1},
-                          {"calibration", FLAGS_calibration},
-                          {"tool", plan.tool},
-                          {"targets", targets},
-                          {"robot_poses", plan.targets.size()},
-                          {"locates", plan.targets.size()},
-                          {"cycle_time_s", plan.cycle_time_s},
-                          {"detect_mm", p->options.detect_mm},
-                          {"alpha", p->options.alpha},
-                          {"power", plan.power},
-                          {"power_target", p->options.power},
-                          {"met", plan.met},
-                          {"shift_sigma_mm", json::Vec(c.diagonal().cwiseSqrt())},
-                          {"sensor_separated", plan.prediction.sensor_rank >= 3},
-                          {"sensor_rank", plan.prediction.sensor_rank},
-                          {"single_locate_power", plan.single_locate_power},
-                          {"sigma_tcp_mm", json::Vec(p->options.sigma_tcp)}};
+  json::Json doc = {{"format", "beamcal-check-plan"},
+                    {"version", 1},
+                    {"calibration", FLAGS_calibration},
+                    {"tool", plan.tool},
+                    {"targets", targets},
+                    {"robot_poses", plan.targets.size()},
+                    {"locates", plan.targets.size()},
+                    {"cycle_time_s", plan.cycle_time_s},
+                    {"detect_mm", p->options.detect_mm},
+                    {"alpha", p->options.alpha},
+                    {"power", plan.power},
+                    {"power_target", p->options.power},
+                    {"met", plan.met},
+                    {"shift_sigma_mm", json::Vec(c.diagonal().cwiseSqrt())},
+                    {"sensor_separated", plan.prediction.sensor_rank >= 3},
+                    {"sensor_rank", plan.prediction.sensor_rank},
+                    {"single_locate_power", plan.single_locate_power},
+                    {"sigma_tcp_mm", json::Vec(p->options.sigma_tcp)}};
+  if (p->options.robot)
+    doc["robot"] = {{"sigma_p", p->options.robot->sigma_p},
+                    {"sigma_rot_deg", p->options.robot->sigma_rot_deg}};
   StatusOr<std::string> text = json::DumpFinite(doc);
   if (!text.ok()) return Fail(text.status());
   const Status written = WriteFileAtomically(FLAGS_out, *text);
@@ -129,17 +151,7 @@ int RunSimulateCheck() {
   if (!shifted.ok()) return Fail(shifted);
   // The robot reaches each pose to --robot-mm/--robot-deg, and the check
   // session declares it (as simulate's calibration sessions do).
-  const RobotNoise robot{FLAGS_robot_mm, FLAGS_robot_deg};
-  const bool mm_ok = robot.sigma_p == 0.0 || (robot.sigma_p >= RobotNoise::kMinSigmaMm &&
-                                              robot.sigma_p <= RobotNoise::kMaxSigmaMm);
-  const bool deg_ok =
-      robot.sigma_rot_deg == 0.0 || (robot.sigma_rot_deg >= RobotNoise::kMinSigmaDeg &&
-                                     robot.sigma_rot_deg <= RobotNoise::kMaxSigmaDeg);
-  if (!mm_ok || !deg_ok)
-    return Fail(Status::InvalidInput(
-        std::string(mm_ok ? "--robot-deg" : "--robot-mm") + ": not 0 or in [" +
-        FormatNumber("%g", mm_ok ? RobotNoise::kMinSigmaDeg : RobotNoise::kMinSigmaMm) + ", " +
-        FormatNumber("%g", mm_ok ? RobotNoise::kMaxSigmaDeg : RobotNoise::kMaxSigmaMm) + "]"));
+  const RobotNoise robot = p->options.robot.value_or(RobotNoise());
   SimulatedCellOptions cell_options;
   cell_options.robot_repeatability_mm = robot.sigma_p;
   cell_options.robot_repeatability_deg = robot.sigma_rot_deg;

@@ -87,7 +87,8 @@ const std::vector<Command>& Commands() {
       {"plan",
        "Writes the motion plan (robot poses, sensor operations, predicted precision) as JSON: the "
        "nominal run of the adaptive procedure, its precision predicted for --sigma-edge (and the "
-       "robot's --robot-mm, --robot-deg).",
+       "robot's --robot-mm, --robot-deg); --plan=check: the check plan against --calibration, its "
+       "power predicted with the robot's noise too.",
        {"scenario", "plan", "seed", "sigma_edge", "target_mm", "two_way", "robot_mm", "robot_deg",
         "calibration", "tool", "alpha", "out"},
        RunPlan,

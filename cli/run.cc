@@ -182,6 +182,7 @@ Status PlanTheCheck(RunSetup* setup) {
   o.tool = FLAGS_tool;
   o.alpha = FLAGS_alpha;
   o.sigma_tcp = CheckPlanSigma(setup->session.sensor, FLAGS_two_way);
+  o.robot = setup->session.robot;
   StatusOr<CheckPlan> plan = PlanCheck(*calibration, o);
   if (!plan.ok()) return plan.status().WithPrefix(FLAGS_calibration);
   setup->plan = *plan;

@@ -25,6 +25,9 @@ Status CheckPlanOptions::Check() const {
       .Greater("sigma_tcp[0]", sigma_tcp[0], 0.0)
       .Greater("sigma_tcp[1]", sigma_tcp[1], 0.0)
       .Greater("sigma_tcp[2]", sigma_tcp[2], 0.0)
+      .That(!robot || (robot->sigma_p >= 0.0 && robot->sigma_rot_deg >= 0.0 &&
+                       std::isfinite(robot->sigma_p) && std::isfinite(robot->sigma_rot_deg)),
+            "robot", "its sigmas must be finite and 0 or more")
       .AtLeast("move_s", move_s, 0.0)
       .AtLeast("locate_s", locate_s, 0.0);
 }
@@ -111,9 +114,10 @@ StatusOr<CheckPlan> PlanCheck(const CalibrationResult& calibration,
   plan.tcp_in_flange = tool->offset;
   for (int n = 1; n <= options.max_locates; ++n) {
     const std::vector<CheckTarget> targets(all.begin(), all.begin() + n);
+    Session session = CheckPlanSession(calibration, sensor, tool->name, targets);
+    session.robot = options.robot;
     StatusOr<ToolCheckPrediction> p =
-        PredictToolCheck(calibration, CheckPlanSession(calibration, sensor, tool->name, targets),
-                         options.sigma_tcp, check);
+        PredictToolCheck(calibration, session, options.sigma_tcp, check);
     if (!p.ok()) return p.status();
     const double power = p->WorstCasePower(0, options.detect_mm, options.alpha);
     if (n == 1) plan.single_locate_power = power;

@@ -5,6 +5,7 @@
 #define BEAMCAL_MOTIONS_CHECK_PLAN_H_
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,10 @@ struct CheckPlanOptions {
   double tilt_deg = 20.0;
   // Noise of a located coordinate per axis of {S}, mm.
   Eigen::Vector3d sigma_tcp = Eigen::Vector3d::Constant(0.01);
+  // The robot's pose noise the check session will declare: the power is
+  // the check's with it (a long tool turns its rotation noise into the
+  // TCP's, and repeated locates at a pose do not average it).
+  std::optional<RobotNoise> robot;
   // Cycle-time model of one locate: a robot move and the locate routine, s.
   double move_s = 2.0;
   double locate_s = 6.0;

@@ -140,5 +140,50 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
   EXPECT_GT(double(undeclared_misfit) / trials, 0.9);
 }
 
+// The check plan with the robot's noise (CheckPlanOptions::robot) predicts
+// the power the check has on a noisy robot: over 400 checks per shift size
+// (a random direction each, one locate per target), the detected fraction
+// is the mean predicted power within 0.05 (2.2 standard errors at a power
+// of 0.5, sqrt(0.25 / 400) = 0.025, and more elsewhere), as
+// ToolCheckAccuracyTest.PowerMatchesThePlansPrediction for an exact robot.
+// The plan that takes the robot as exact promises more than the check
+// gives: its power is printed beside.
+TEST(ToolCheckRobotAccuracyTest, PowerWithRobotNoiseMatchesThePlansPrediction) {
+  std::mt19937_64 rng(1717);
+  const int trials = 400;
+  ToolCheckOptions options;
+  CheckPlanOptions plan_options;
+  plan_options.sigma_tcp = Eigen::Vector3d::Constant(kSigma);
+  plan_options.separate_sensor = false;
+  plan_options.robot = kRobot;
+  CheckPlanOptions exact_options = plan_options;
+  exact_options.robot.reset();
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (const double size : {0.05, 0.1, 0.2}) {
+    int detected = 0;
+    double predicted = 0.0, exact_predicted = 0.0;
+    for (int i = 0; i < trials; ++i) {
+      Cell cell = Calibrate(&rng);
+      const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, plan_options);
+      const StatusOr<CheckPlan> exact = PlanCheck(cell.calibration, exact_options);
+      ASSERT_TRUE(plan.ok() && exact.ok());
+      const Eigen::Vector3d shift = size * Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+      predicted += plan->prediction.Power(0, shift, options.alpha);
+      exact_predicted += exact->prediction.Power(0, shift, options.alpha);
+      cell.truth.tools[0].tcp_in_flange += shift;
+      const StatusOr<ToolCheckReport> report =
+          CheckTools(cell.calibration, CheckSession(cell.truth, plan->targets, 1, &rng), options);
+      ASSERT_TRUE(report.ok()) << report.status().message();
+      detected += report->tools[0].p_value < options.alpha;
+    }
+    const double observed = double(detected) / trials;
+    predicted /= trials;
+    exact_predicted /= trials;
+    std::printf("shift %.2f mm: detected %.3f, predicted %.3f (robot as exact: %.3f)\n", size,
+                observed, predicted, exact_predicted);
+    EXPECT_NEAR(observed, predicted, 0.05) << size << " mm";
+  }
+}
+
 }  // namespace
 }  // namespace beamcal
