@@ -135,14 +135,7 @@ std::string RobotNoiseAdvice(const Session& session, const CalibrationParameters
   const double excess = std::sqrt(std::max(0.0, excess_sq));
   double arm = 0.0;
   for (const Eigen::Vector3d& t : parameters.tcp_in_flange) arm = std::max(arm, t.norm());
-  std::string advice = "robot pose noise is the usual cause: " + FormatNumber("%.2g", excess) +
-                       " mm per axis at the TCP beyond the sensor's is a robot repeatability of "
-                       "robot.sigma_p " +
-                       FormatNumber("%.2g", excess) + " mm";
-  if (arm > 0.0)
-    advice += " or robot.sigma_rot_deg " +
-              FormatNumber("%.2g", excess / (arm * std::sqrt(2.0 / 3.0)) * kRadToDeg) +
-              " deg on this " + FormatNumber("%.0f", arm) + " mm tool";
+  std::string advice = RobotNoiseCause(excess, arm);
   if (session.robot)
     advice += " (the session declares robot.sigma_p " +
               FormatNumber("%.3g", session.robot->sigma_p) + " mm, robot.sigma_rot_deg " +
@@ -153,6 +146,19 @@ std::string RobotNoiseAdvice(const Session& session, const CalibrationParameters
 }
 
 }  // namespace
+
+std::string RobotNoiseCause(double excess_mm, double arm_mm) {
+  std::string cause = "robot pose noise is the usual cause: " + FormatNumber("%.2g", excess_mm) +
+                      " mm per axis at the TCP beyond the sensor's is a robot repeatability of "
+                      "robot.sigma_p " +
+                      FormatNumber("%.2g", excess_mm) + " mm";
+  // Rotation noise acts across the arm only: 2 of 3 axes, sigma_rot |a|.
+  if (arm_mm > 0.0)
+    cause += " or robot.sigma_rot_deg " +
+             FormatNumber("%.2g", excess_mm / (arm_mm * std::sqrt(2.0 / 3.0)) * kRadToDeg) +
+             " deg on this " + FormatNumber("%.0f", arm_mm) + " mm tool";
+  return cause;
+}
 
 Status MisfitStatus(const std::string& what, const Session& session,
                     const CalibrationParameters& parameters, const ProblemOptions& options,

@@ -41,6 +41,11 @@ Status MisfitStatus(const std::string& what, const Session& session,
                     const CalibrationParameters& parameters, const ProblemOptions& options,
                     const ceres::Solver::Options& solver, double rms_sigma, double max_rms_sigma);
 
+// "robot pose noise is the usual cause: ..." with the robot.sigma_p, or the
+// robot.sigma_rot_deg on an arm of `arm_mm` (0: none), that would add
+// `excess_mm` per axis at the TCP.
+std::string RobotNoiseCause(double excess_mm, double arm_mm);
+
 // Sqrt(sum of squared whitened residuals / (count - num_parameters)) of the
 // measurement and prior blocks of `problem` (its a-posteriori factor's root).
 double WhitenedRms(CalibrationProblem* problem, int num_parameters);

@@ -8,6 +8,7 @@
 #include "core/text.h"
 #include "estimator/calibration_problem.h"
 #include "estimator/chi_square.h"
+#include "estimator/fit_report.h"
 
 namespace beamcal {
 
@@ -90,14 +91,8 @@ std::optional<std::string> MisfitWarning(double chi2, int dof, double sigma_mm, 
                   " mm, so the tests flag too often";
   if (robot_declared) return w;
   const double excess = sigma_mm * std::sqrt(std::max(0.0, ratio - 1.0));
-  w += "; robot pose noise is the usual cause: " + FormatNumber("%.2g", excess) +
-       " mm per axis at the TCP beyond the sensor's is a robot repeatability of robot.sigma_p " +
-       FormatNumber("%.2g", excess) + " mm";
-  if (arm_mm > 0.0)
-    w += " or robot.sigma_rot_deg " +
-         FormatNumber("%.2g", excess / (arm_mm * std::sqrt(2.0 / 3.0)) * kRadToDeg) +
-         " deg on this " + FormatNumber("%.0f", arm_mm) + " mm tool";
-  return w + ": declare it in the check session (robot: {sigma_p, sigma_rot_deg})";
+  return w + "; " + RobotNoiseCause(excess, arm_mm) +
+         ": declare it in the check session (robot: {sigma_p, sigma_rot_deg})";
 }
 
 }  // namespace beamcal
