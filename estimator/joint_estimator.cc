@@ -110,7 +110,11 @@ StatusOr<CalibrationResult> EstimateJoint(const Session& session,
   result.time_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time)
           .count();
-  if (details) *details = std::move(state->estimate);
+  if (details) {
+    state->estimate.drop_point = std::move(state->drop_point);
+    state->estimate.drop_edge = std::move(state->drop_edge);
+    *details = std::move(state->estimate);
+  }
   return result;
 }
 

@@ -85,6 +85,10 @@ struct JointEstimate {
   // for observations not used).
   std::vector<double> cost_per_observation;
   std::vector<int> outliers;  // Observation indices.
+  // The blocks left out as outliers: per observation, the point and each
+  // edge (ProblemOptions::drop_point, drop_edge).
+  std::vector<bool> drop_point;
+  std::vector<std::vector<bool>> drop_edge;
   bool sigma_known = true;
   // A-posteriori variance factor s0^2 = 2 cost / (m - n); the covariance is
   // scaled by it when the session gives no sigma.

@@ -124,6 +124,13 @@ std::string Describe(const NoiseComponents& c) {
                     " %s not told apart from the sensor's noise (no pose "
                     "holds two locates): held at 0, the sensor's carries it;",
                     k.name.c_str());
+    } else if (k.at_floor) {
+      // At the boundary the delta method's d var / (2 sigma) means nothing:
+      // the bound is that of the variance, sqrt(2 sd).
+      std::snprintf(part, sizeof(part),
+                    " %s at 0 (the residuals show none; at most %.2g %s at 2 sigma);",
+                    k.name.c_str(), std::sqrt(2.0 * k.variance_sigma.value_or(0.0)) * unit,
+                    rotation ? "deg" : "mm");
     } else if (k.variance_sigma && sigma > 0.0) {
       // The sigma's standard error from the variance's: d sigma = d var / (2 sigma).
       std::snprintf(part, sizeof(part), " %s %.3g +- %.2g %s;",
@@ -268,51 +275,57 @@ struct ComponentState {
   }
 };
 
-// A first fit with every noise unknown (one variance factor): its outliers
-// stay out, its values start the iteration, and a third of its noise level
-// starts each source (the sensor at its sigma where declared).
+// A first fit: with the sensor's sigma declared, at a generous robot noise
+// (kStartRobot times the sensor's at the TCP: a noise above the truth is
+// not refused, and the outliers it finds are gross); otherwise with every
+// noise unknown (one variance factor). Its outliers stay out, its values
+// start the iteration, and so does its noise: the generous one, or a third
+// of the whole for each source.
 StatusOr<ComponentState> StartComponents(const Session& session,
                                          const JointEstimatorOptions& options) {
-  Session unknown = session;
-  unknown.sensor.sigma_tcp.reset();
-  unknown.sensor.sigma_tcp_xyz.reset();
-  unknown.sensor.sigma_edge.reset();
-  JointEstimate first;
-  StatusOr<CalibrationResult> start = EstimateJoint(unknown, options, &first);
-  if (!start.ok()) return start.status();
+  constexpr double kStartRobot = 3.0;
   const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
   const bool any_points = std::count(uses_edges.begin(), uses_edges.end(), false) > 0;
   const bool any_edges = std::count(uses_edges.begin(), uses_edges.end(), true) > 0;
-  const bool points_known = session.sensor.TcpSigma().has_value();
-  const bool edges_known = session.sensor.sigma_edge.has_value();
+  const std::optional<Eigen::Vector3d> sigma_tcp = session.sensor.TcpSigma();
+  const std::optional<double> sigma_edge = session.sensor.sigma_edge;
   ComponentState c;
-  c.sensor_estimated = !(any_points && points_known) && !(any_edges && edges_known);
-  if (!c.sensor_estimated && ((any_points && !points_known) || (any_edges && !edges_known)))
+  c.sensor_estimated = !(any_points && sigma_tcp) && !(any_edges && sigma_edge);
+  if (!c.sensor_estimated && ((any_points && !sigma_tcp) || (any_edges && !sigma_edge)))
     return Status::InvalidInput(
         "sensor: the session declares the noise of some of its measurements (sigma_tcp or "
         "sigma_edge) but not of the others; one sensor component is estimated, or none");
-  const double total =
-      std::sqrt(first.variance_factor) * (any_points ? first.sigma_tcp.mean() : first.sigma_edge);
-  const double lever = first.parameters.tcp_in_flange.empty()
-                           ? 100.0
-                           : std::max(1.0, first.parameters.tcp_in_flange[0].norm());
-  c.variance =
-      Eigen::Vector3d(c.sensor_estimated ? 1.0 / 3.0 : 1.0, std::max(kFloorP2, total * total / 3.0),
-                      std::max(kFloorRot2, total * total / 3.0 / (lever * lever)));
+  Session first_session = session;
+  double total = 0.0;
+  if (c.sensor_estimated) {
+    first_session.sensor.sigma_tcp.reset();
+    first_session.sensor.sigma_tcp_xyz.reset();
+    first_session.sensor.sigma_edge.reset();
+  } else {
+    // The rotation's as much at a lever of kLeverArmMm, more on a longer
+    // tool.
+    total = kStartRobot * (any_points ? sigma_tcp->mean() : *sigma_edge);
+    first_session.robot = RobotNoise{total, total / kLeverArmMm * kRadToDeg};
+  }
+  JointEstimate first;
+  StatusOr<CalibrationResult> start = EstimateJoint(first_session, options, &first);
+  if (!start.ok()) return start.status();
+  // The tool's lever, which turns the robot's rotation into the TCP's.
+  double lever = 1.0;
+  for (const Eigen::Vector3d& t : first.parameters.tcp_in_flange) lever = std::max(lever, t.norm());
+  if (c.sensor_estimated)
+    total = std::sqrt(first.variance_factor) *
+            (any_points ? first.sigma_tcp.mean() : first.sigma_edge) / std::sqrt(3.0);
+  c.variance = Eigen::Vector3d(1.0, std::max(kFloorP2, total * total),
+                               std::max(kFloorRot2, total * total / (lever * lever)));
   c.free[kSensor] = c.sensor_estimated;
   c.sensor_sigma = total;
   c.x = first.parameters;
   c.problem.measurements = options.measurements;
   c.problem.estimate_radius = options.estimate_radius;
   c.problem.estimate_latency = options.estimate_latency;
-  c.problem.drop_point.assign(session.observations.size(), false);
-  c.problem.drop_edge.resize(session.observations.size());
-  for (size_t i = 0; i < session.observations.size(); ++i)
-    c.problem.drop_edge[i].assign(session.observations[i].edges.size(), false);
-  for (int i : first.outliers) {
-    c.problem.drop_point[i] = true;
-    c.problem.drop_edge[i].assign(session.observations[i].edges.size(), true);
-  }
+  c.problem.drop_point = first.drop_point;
+  c.problem.drop_edge = first.drop_edge;
   return c;
 }
 
@@ -400,6 +413,7 @@ NoiseComponents Components(const ComponentState& c, const Session& session,
     const double unit = k == kSensor ? c.sensor_sigma * c.sensor_sigma : 1.0;
     component.variance = c.variance(k) * unit;
     component.separable = c.free[k];
+    component.at_floor = c.free[k] && c.variance(k) <= kFloors[k] * (1.0 + 1e-9);
     const auto at = std::find(index.begin(), index.end(), k);
     if (at != index.end() && covariance(at - index.begin(), at - index.begin()) > 0.0)
       component.variance_sigma =

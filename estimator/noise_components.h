@@ -27,6 +27,9 @@ struct NoiseComponent {
   // False where it could not be told apart from another source and was held
   // (at 0 for the robot's position, whose noise then counts as the sensor's).
   bool separable = true;
+  // Estimated at its floor (RobotNoise's smallest plausible value): the
+  // residuals show none of it.
+  bool at_floor = false;
 };
 
 struct NoiseComponentsOptions {

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <random>
 
+#include "bench/fixed_beam_trial.h"
 #include "bench/simulation.h"
 #include "core/geometry.h"
 #include "sim/scenario.h"
@@ -72,9 +74,9 @@ std::map<std::string, Spread> EstimateMany(int sessions, int poses, bool write_s
 // spread over the sessions / sqrt(300); the floor at 1e-4 deg clips a few
 // rotation estimates upwards, a bias far below that). The reported standard
 // error matches the spread within 25% (the sample sd over 300 has about 5%
-// error; the variance estimates are skewed); measured 0.98 and 1.14. The
+// error; the variance estimates are skewed); measured 1.005 and 1.131. The
 // tool's NEES with the estimated noise is above its 3 dof by the noise
-// estimate's own error (measured 3.39; 3.22 at 48 poses): within 20%.
+// estimate's own error (measured 3.40; 3.22 at 48 poses): within 20%.
 TEST(NoiseComponentsTest, RobotNoiseIsEstimatedWithTruthfulSigmas) {
   constexpr int kSessions = 300;
   double nees = 0.0;
@@ -85,9 +87,15 @@ TEST(NoiseComponentsTest, RobotNoiseIsEstimatedWithTruthfulSigmas) {
            {"robot.sigma_p", 0.02 * 0.02}, {"robot.sigma_rot_deg", rotation * rotation}}) {
     const Spread& s = spread.at(name);
     ASSERT_EQ(s.variance.size(), size_t{kSessions}) << name;
+    std::printf(
+        "%s: mean variance %.4g (truth %.4g, %.2f standard errors off), reported sd / "
+        "spread %.3f\n",
+        name.c_str(), s.Mean(), truth, (s.Mean() - truth) / (s.Sd() / std::sqrt(kSessions)),
+        s.RmsReported() / s.Sd());
     EXPECT_NEAR(s.Mean(), truth, 4.0 * s.Sd() / std::sqrt(kSessions)) << name;
     EXPECT_NEAR(s.RmsReported() / s.Sd(), 1.0, 0.25) << name;
   }
+  std::printf("tool NEES %.3f (3 dof)\n", nees);
   EXPECT_NEAR(nees, 3.0, 0.2 * 3.0);
 }
 
@@ -109,6 +117,40 @@ TEST(NoiseComponentsTest, AnUnknownSensorTakesTheRobotPositionItCannotTellApart)
   const Spread& rotation = spread.at("robot.sigma_rot_deg");
   const double truth = std::pow(0.005 * kDegToRad, 2);
   EXPECT_NEAR(rotation.Mean(), truth, 4.0 * rotation.Sd() / std::sqrt(kSessions));
+}
+
+// A fixed-beam unit's latched edges, each at its own moment of the robot's
+// path: 100 random forks, the standard pattern, the path 0.02 mm per axis
+// off (undeclared), sigma_edge 0.01 mm declared. The passes keep the tool's
+// orientation along each, so the robot's rotation shows little; its
+// position does: the mean of sigma_p^2 is the truth within 4 standard
+// errors, and the rotation, where the residuals show none, is said to be
+// at 0.
+TEST(NoiseComponentsTest, AFixedBeamUnitsPathNoiseIsFoundFromItsLatchedEdges) {
+  constexpr int kSessions = 100;
+  FixedBeamTrialOptions options;
+  options.path_mm = 0.02;
+  Spread position;
+  int rotation_at_zero = 0;
+  for (int trial = 0; trial < kSessions; ++trial) {
+    StatusOr<TrialSession> t = SimulateFixedBeamTrial(options, 900 + trial);
+    ASSERT_TRUE(t.ok()) << t.status().message();
+    Session session = t->session;
+    ASSERT_TRUE(session.robot.has_value());
+    session.robot.reset();
+    NoiseComponents c;
+    const StatusOr<CalibrationResult> r =
+        EstimateJointWithNoiseComponents(session, JointEstimatorOptions(), {}, &c);
+    ASSERT_TRUE(r.ok()) << "trial " << trial << ": " << r.status().message();
+    ASSERT_EQ(c.components.size(), 2u);
+    position.variance.push_back(c.components[0].variance);
+    rotation_at_zero += c.components[1].at_floor;
+  }
+  EXPECT_NEAR(position.Mean(), 0.02 * 0.02, 4.0 * position.Sd() / std::sqrt(kSessions));
+  std::printf(
+      "fixed-beam path noise: mean sigma_p^2 %.3g (truth 4e-4, sd %.2g); rotation at 0 "
+      "in %d of %d\n",
+      position.Mean(), position.Sd(), rotation_at_zero, kSessions);
 }
 
 TEST(NoiseComponentsTest, RefusesASessionThatDeclaresRobotNoise) {
