@@ -71,17 +71,34 @@ bool IsOutlier(const JointState& state, size_t i) {
                                             [](bool b) { return b; });
 }
 
-// The robust noise scale of whitened residual blocks, corrected for the
-// fit's degrees of freedom: a fit of p unknowns to n components leaves them
-// sqrt((n - p) / n) of the noise on average.
+// The robust noise scale of whitened residual blocks: the median over the
+// blocks of |r_b|^2 over the median of its chi-square (2.366 for a point,
+// 0.455 for an edge), whose root is the scale; corrected for the fit's
+// degrees of freedom (a fit of p unknowns to n components leaves them
+// sqrt((n - p) / n) of the noise on average). Per block rather than per
+// component: robot noise is anisotropic in a block (across the tool, not
+// along it), which a component median takes for a smaller scale. Its
+// standard error from the median's, 1 / (2 sqrt(n) f(m)) for n blocks of
+// density f at their median m: 0.56 / sqrt(n) for points, 1.17 / sqrt(n)
+// for edges (`standard_error` gets it for the blocks' mix).
 double FitRobustScale(const CalibrationProblem& problem,
-                      const std::vector<Eigen::VectorXd>& residuals) {
-  int n = 0;
-  for (const CalibrationProblem::Block& b : problem.blocks())
-    if (!b.prior) n += b.size;
-  const double scale = RobustScale(problem.blocks(), residuals,
-                                   [](const CalibrationProblem::Block& b) { return !b.prior; });
-  return scale / std::sqrt(std::max(1.0, double(n - problem.num_tangent())) / n);
+                      const std::vector<Eigen::VectorXd>& residuals, double* standard_error) {
+  std::vector<double> ratios;
+  int components = 0;
+  double variance = 0.0;  // Of the scale, summed per block.
+  for (size_t b = 0; b < problem.blocks().size(); ++b) {
+    const CalibrationProblem::Block& block = problem.blocks()[b];
+    if (block.prior) continue;
+    const double median = ChiSquareQuantile(block.size, 0.5);
+    ratios.push_back(residuals[b].squaredNorm() / median);
+    components += block.size;
+    variance += block.size == 1 ? 1.17 * 1.17 : 0.56 * 0.56;
+  }
+  *standard_error = ratios.empty() ? 1.0 : std::sqrt(variance) / ratios.size();
+  if (ratios.empty()) return 1.0;
+  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+  const double scale = std::sqrt(ratios[ratios.size() / 2]);
+  return scale / std::sqrt(std::max(1.0, double(components - problem.num_tangent())) / components);
 }
 
 // More outliers than the declared noise gives once in 1 / `probability`
@@ -96,28 +113,27 @@ double FitRobustScale(const CalibrationProblem& problem,
 std::string OutliersOfTheNoise(const CalibrationProblem& problem,
                                const std::vector<Eigen::VectorXd>& first_fit,
                                double outlier_probability, double probability, double* scale) {
-  *scale = FitRobustScale(problem, first_fit);
+  double standard_error = 1.0;
+  *scale = FitRobustScale(problem, first_fit, &standard_error);
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  int tested = 0, components = 0, beyond = 0, beyond_at_scale = 0;
+  int tested = 0, beyond = 0, beyond_at_scale = 0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
     if (block.prior) continue;
     ++tested;
-    components += block.size;
     if (block.active) continue;
     ++beyond;
     beyond_at_scale += residuals[b].squaredNorm() >
                        *scale * *scale * ChiSquareQuantile(block.size, 1.0 - outlier_probability);
   }
-  if (tested == 0 || *scale <= 1.0 + 3.0 * 1.17 / std::sqrt(double(components)) ||
+  if (tested == 0 || *scale <= 1.0 + 3.0 * standard_error ||
       BinomialSurvival(beyond, tested, outlier_probability) >= probability ||
       BinomialSurvival(beyond_at_scale, tested, outlier_probability) < probability)
     return "";
   return "more of them than the declared noise allows, and " +
          std::to_string(beyond - beyond_at_scale) +
-         " within the outlier limit at the residuals' "
-         "spread, " +
-         FormatNumber("%.3g", *scale) + " times the declared noise";
+         " within the outlier limit at the residuals' spread, " + FormatNumber("%.3g", *scale) +
+         " times the declared noise";
 }
 
 // Outliers that are the model's fault rather than the measurements', with

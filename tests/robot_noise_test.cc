@@ -1,6 +1,7 @@
 // Robot pose noise in the located TCP's model (issue 17).
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <random>
 
 #include "bench/simulation.h"
@@ -257,8 +258,9 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseIsRefusedNamingIt) {
 // The same at 12 poses, where the robust scale's limit is twice the declared
 // noise: the outliers the undeclared noise makes are too many for the
 // declared noise and lie within the limit at the residuals' spread
-// (OutliersOfTheNoise). Measured: 3 of 200 sessions answered, 15 without
-// that test; the bound leaves one for the seed's luck.
+// (OutliersOfTheNoise). Measured: 2 of 200 sessions answered, 15 without
+// that test (3 with the spread from the components' median rather than the
+// blocks'); the bound leaves two for the seed's luck.
 TEST(RobotNoiseTest, UndeclaredRobotNoiseAtTwelvePosesIsRarelyAnswered) {
   std::mt19937_64 rng(10);
   int answered = 0;
@@ -277,6 +279,7 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseAtTwelvePosesIsRarelyAnswered) {
     EXPECT_NE(r.status().message().find("robot pose noise is the usual cause"), std::string::npos)
         << "trial " << trial << ": " << r.status().message();
   }
+  std::printf("12 poses, robot noise undeclared: %d of 200 answered\n", answered);
   EXPECT_LE(answered, 4);
 }
 
