@@ -18,3 +18,11 @@ if(BEAMCAL_BUILD_BENCHMARKS)
     endforeach()
   endif()
 endif()
+
+# The estimates of fixed simulated sessions at full precision, to compare two builds
+# (scripts/compare_estimates.py): issue 16's results-unchanged check.
+if(BEAMCAL_BUILD_BENCHMARKS)
+  add_executable(beamcal_estimate_dump compare/estimate_dump.cc)
+  target_link_libraries(beamcal_estimate_dump PRIVATE beamcal::bench beamcal::estimator
+                        beamcal::sim beamcal_warnings)
+endif()
