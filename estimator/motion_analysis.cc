@@ -29,12 +29,18 @@ void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
 
 namespace {
 
+// Up to this many groups a plain scan over them is cheaper than the grid's
+// 3^N cell look-ups per key (81 for a quaternion: most of a 20-pose joint
+// estimate's motion analysis went there).
+constexpr size_t kMaxScannedGroups = 32;
+
 // Groups `items` so that each joins the first group (in order of creation)
 // whose first member is within the tolerance, as a scan over all groups
-// would, but through a hash grid of cell size `cell` over `key(item)` (the
-// neighbouring cells hold every group within reach): linear, not quadratic,
-// in the number of observations. `keys(item)` may give several points (a
-// quaternion and its negative); `near(a, b)` is the exact test.
+// would, but, past kMaxScannedGroups groups, through a hash grid of cell
+// size `cell` over `key(item)` (the neighbouring cells hold every group
+// within reach): linear, not quadratic, in the number of observations.
+// `keys(item)` may give several points (a quaternion and its negative);
+// `near(a, b)` is the exact test.
 template <int N, typename Keys, typename Near>
 std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys,
                                           Near near) {
@@ -62,7 +68,8 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     }
     return c;
   };
-  for (int item : items) {
+  // The first group within reach of `item` through the grid, -1 for none.
+  auto find_in_grid = [&](int item) {
     int found = -1;
     for (const Eigen::Matrix<double, N, 1>& x : keys(item)) {
       const Cell center = cell_of(x);
@@ -77,11 +84,25 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
           if ((found < 0 || g < found) && near(groups[g].front(), item)) found = g;
       }
     }
+    return found;
+  };
+  for (int item : items) {
+    int found = -1;
+    if (groups.size() <= kMaxScannedGroups) {
+      for (size_t g = 0; g < groups.size() && found < 0; ++g)
+        if (near(groups[g].front(), item)) found = static_cast<int>(g);
+    } else {
+      if (grid.empty())  // The scan gives way to the grid: the groups so far.
+        for (size_t g = 0; g < groups.size(); ++g)
+          grid[cell_of(keys(groups[g].front()).front())].push_back(static_cast<int>(g));
+      found = find_in_grid(item);
+    }
     if (found >= 0) {
       groups[found].push_back(item);
     } else {
       groups.push_back({item});
-      grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
+      if (!grid.empty())
+        grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
     }
   }
   return groups;
