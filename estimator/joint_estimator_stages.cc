@@ -360,7 +360,9 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
   // Schur solver eliminates them first.
   ceres::Solver::Options solver = options;
-  if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
+  if (problem->has_robot_shifts() &&
+      (solver.linear_solver_type == ceres::DENSE_QR ||
+       solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
     solver.linear_solver_type = ceres::DENSE_SCHUR;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);

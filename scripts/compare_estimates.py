@@ -33,12 +33,15 @@ def parse(path):
 
 
 def angle_deg(a, b):
-    dot = abs(sum(x * y for x, y in zip(a, b)))
-    na = math.sqrt(sum(x * x for x in a))
-    nb = math.sqrt(sum(x * x for x in b))
-    # 2 atan2(|q_a x q_b^-1 vector part|, |dot|) is stable for tiny angles.
-    cross = math.sqrt(max(0.0, (na * nb) ** 2 - dot * dot))
-    return math.degrees(2.0 * math.atan2(cross, dot))
+    """The angle of R_a^T R_b from quaternions (x, y, z, w): 2 atan2(|v|, |w|) of conj(a) b,
+    whose vector part v is computed directly (no 1 - cos cancellation at tiny angles)."""
+    ax, ay, az, aw = -a[0], -a[1], -a[2], a[3]
+    bx, by, bz, bw = b
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
 def main():
