@@ -663,21 +663,35 @@ StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   return jacobian;
 }
 
+namespace {
+Eigen::MatrixXd Dense(const ceres::CRSMatrix& jacobian) {
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian.num_rows, jacobian.num_cols);
+  for (int row = 0; row < jacobian.num_rows; ++row)
+    for (int a = jacobian.rows[row]; a < jacobian.rows[row + 1]; ++a)
+      dense(row, jacobian.cols[a]) = jacobian.values[a];
+  return dense;
+}
+}  // namespace
+
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
   // The robot shifts held where they are: the geometry of the measurements.
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(false);
   if (!jacobian.ok()) return jacobian.status();
-  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
-  for (int row = 0; row < jacobian->num_rows; ++row)
-    for (int a = jacobian->rows[row]; a < jacobian->rows[row + 1]; ++a)
-      dense(row, jacobian->cols[a]) = jacobian->values[a];
-  return dense;
+  return Dense(*jacobian);
 }
 
-StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals,
+                                                          Eigen::MatrixXd* dense) {
   const bool shifts = has_robot_shifts();
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
   if (!jacobian.ok()) return jacobian.status();
+  if (dense && !shifts) {
+    *dense = Dense(*jacobian);
+  } else if (dense) {
+    StatusOr<Eigen::MatrixXd> without_shifts = Jacobian();
+    if (!without_shifts.ok()) return without_shifts.status();
+    *dense = std::move(*without_shifts);
+  }
   // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
   // degrees of freedom are the rows without the priors'.
   const int num_shift_columns = jacobian->num_cols - num_tangent();

@@ -217,8 +217,9 @@ class CalibrationProblem {
   // rotation angle, as ceres::EigenQuaternionManifold). Also returns the
   // number of residuals. Fails (NotConverged) where a residual or a derivative
   // is not finite: a session built in code may hold numbers that overflow the
-  // arithmetic.
-  StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
+  // arithmetic. Where `jacobian` is given, it gets Jacobian() too (from the
+  // same evaluation where the problem has no robot shifts).
+  StatusOr<Eigen::MatrixXd> Information(int* num_residuals, Eigen::MatrixXd* jacobian = nullptr);
   // The whitened Jacobian itself, dense, without the loss: rows of the active
   // blocks in blocks() order (block.size rows each), columns as
   // Information(). Fails as it.

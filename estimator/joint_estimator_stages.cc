@@ -186,13 +186,14 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
-  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals);
+  Eigen::MatrixXd jacobian;  // Of the same evaluation.
+  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals, &jacobian);
   if (!evaluated.ok()) return evaluated.status();
   state->information = std::move(*evaluated);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
   StatusOr<Observability> observability =
-      AnalyzeObservability(*problem, session, options.observability);
+      AnalyzeObservability(*problem, session, options.observability, &jacobian);
   if (!observability.ok()) return observability.status();
   est.observability = std::move(*observability);
   return Status::Ok();
@@ -360,9 +361,8 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
   // Schur solver eliminates them first.
   ceres::Solver::Options solver = options;
-  if (problem->has_robot_shifts() &&
-      (solver.linear_solver_type == ceres::DENSE_QR ||
-       solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
+  if (problem->has_robot_shifts() && (solver.linear_solver_type == ceres::DENSE_QR ||
+                                      solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
     solver.linear_solver_type = ceres::DENSE_SCHUR;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);

@@ -129,11 +129,19 @@ std::vector<std::vector<int>> GroupByOrientation(const Session& session,
         session.observations[i].base_from_flange.rotation.normalized().coeffs();
     return std::vector<Eigen::Vector4d>{q, -q};
   };
-  return GroupWithin<4>(
-      items, 2.0 * std::sin(0.25 * tol_deg * kDegToRad), quaternions, [&](int a, int b) {
-        return RotationErrorDeg(session.observations[a].base_from_flange.rotation,
-                                session.observations[b].base_from_flange.rotation) <= tol_deg;
-      });
+  const double chord = 2.0 * std::sin(0.25 * tol_deg * kDegToRad);
+  return GroupWithin<4>(items, chord, quaternions, [&](int a, int b) {
+    // Quaternions further apart than the chord (by more than round-off)
+    // are of rotations beyond the tolerance: no need of the exact angle.
+    const Eigen::Vector4d qa =
+        session.observations[a].base_from_flange.rotation.normalized().coeffs();
+    const Eigen::Vector4d qb =
+        session.observations[b].base_from_flange.rotation.normalized().coeffs();
+    const double limit = chord * (1.0 + 1e-6);
+    if (std::min((qa - qb).squaredNorm(), (qa + qb).squaredNorm()) > limit * limit) return false;
+    return RotationErrorDeg(session.observations[a].base_from_flange.rotation,
+                            session.observations[b].base_from_flange.rotation) <= tol_deg;
+  });
 }
 
 // Arc searches try at most this many distinct orientations of one flange

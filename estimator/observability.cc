@@ -222,11 +222,13 @@ void SetIndices(const Eigen::MatrixXd& g, Observability* obs) {
 }  // namespace
 
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options) {
+                                             const ObservabilityOptions& options,
+                                             Eigen::MatrixXd* given_jacobian) {
   BEAMCAL_CHECK_OPTIONS(options);
   const int n = problem.num_tangent();
   const CalibrationParameters x = problem.Parameters();
-  StatusOr<Eigen::MatrixXd> jacobian = problem.Jacobian();
+  StatusOr<Eigen::MatrixXd> jacobian =
+      given_jacobian ? StatusOr<Eigen::MatrixXd>(std::move(*given_jacobian)) : problem.Jacobian();
   if (!jacobian.ok()) return jacobian.status();
   Observability obs;
   obs.num_parameters = n;
@@ -292,18 +294,26 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
         measurements.row(num_rows++) = g_phys.row(row + i);
     row += b.size;
   }
-  const double reference =
-      num_rows > 0
-          ? Eigen::JacobiSVD<Eigen::MatrixXd>(measurements.topRows(num_rows)).singularValues()(0)
-          : 1.0;
-  for (int i : prior_rows)
-    if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
   Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
   Eigen::MatrixXd v = Eigen::MatrixXd::Identity(n, n);
-  if (g.rows() > 0) {
+  auto decompose = [&] {
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(g_phys, Eigen::ComputeFullV);
     s.head(svd.singularValues().size()) = svd.singularValues();
     v = svd.matrixV();
+  };
+  double reference = 1.0;
+  if (prior_rows.empty()) {
+    // The measurements are all of g_phys: one decomposition gives both (the
+    // singular values do not depend on whether V is accumulated).
+    if (g.rows() > 0) decompose();
+    if (num_rows > 0) reference = s(0);
+  } else {
+    if (num_rows > 0)
+      reference =
+          Eigen::JacobiSVD<Eigen::MatrixXd>(measurements.topRows(num_rows)).singularValues()(0);
+    for (int i : prior_rows)
+      if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
+    if (g.rows() > 0) decompose();
   }
   while (obs.rank < n && s(obs.rank) > options.null_tolerance * reference) ++obs.rank;
   SetIndices(g, &obs);

@@ -70,9 +70,12 @@ struct Observability {
 // noisy estimate the prediction differs from m_j by the residual, which would
 // otherwise act as a lever arm of its own (a pivot's rotation would look
 // determined by its tip residuals). Edges get the same treatment through the
-// located TCP of their observation. Priors enter as they are.
+// located TCP of their observation. Priors enter as they are. `jacobian`:
+// problem.Jacobian() at its current values where the caller has it already
+// (CalibrationProblem::Information gives it from the same evaluation).
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options = {});
+                                             const ObservabilityOptions& options = {},
+                                             Eigen::MatrixXd* jacobian = nullptr);
 
 // The determined directions whose 1-sigma in `covariance` (mm and full
 // angles in problem.labels() order, as ParameterCovariance) exceeds
