@@ -471,19 +471,24 @@ Status DecideEdgeLag(const Session& session, const JointEstimatorOptions& option
   if (!state->any_edges || options.estimate_radius) return Status::Ok();
   ProblemOptions with_lag = state->problem;
   with_lag.estimate_edge_lag = true;
-  CalibrationProblem problem(session, state->parameters, with_lag);
-  if (!problem.estimates_edge_lag()) return Status::Ok();
+  auto problem = std::make_unique<CalibrationProblem>(session, state->parameters, with_lag);
+  if (!problem->estimates_edge_lag()) return Status::Ok();
   const StatusOr<Observability> observability =
-      AnalyzeObservability(problem, session, options.observability);
+      AnalyzeObservability(*problem, session, options.observability);
   if (!observability.ok()) return observability.status();
-  state->problem.estimate_edge_lag = observability->determined[problem.layout().EdgeLag()];
+  state->problem.estimate_edge_lag = observability->determined[problem->layout().EdgeLag()];
+  if (state->problem.estimate_edge_lag) state->next = std::move(problem);
   return Status::Ok();
 }
 
 Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& options,
                           JointState* state) {
   if (state->estimate.sigma_known) return Status::Ok();
-  CalibrationProblem problem(session, state->parameters, state->problem);
+  // The noise levels change: the inliers' fit is built anew after this one.
+  std::unique_ptr<CalibrationProblem> built = std::move(state->next);
+  if (!built)
+    built = std::make_unique<CalibrationProblem>(session, state->parameters, state->problem);
+  CalibrationProblem& problem = *built;
   ceres::Solver::Summary summary;
   if (Status s = SolveRewhitened(options.solver, &problem, &summary, &state->estimate); !s.ok())
     return s;
@@ -508,7 +513,12 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   JointEstimate& est = state->estimate;
   ProblemOptions first = state->problem;
   first.loss = options.loss;
-  state->fit = std::make_unique<CalibrationProblem>(session, state->parameters, first);
+  if (state->next) {
+    state->fit = std::move(state->next);
+    state->fit->SetLoss(first.loss, first.loss_scale);
+  } else {
+    state->fit = std::make_unique<CalibrationProblem>(session, state->parameters, first);
+  }
   CalibrationProblem& problem = *state->fit;
   // The first fit's residuals, for the outlier count (OutliersOfTheNoise).
   std::vector<Eigen::VectorXd> first_fit;

@@ -36,6 +36,11 @@ struct JointState {
   // stages: the inliers active, at `parameters`. Its information J^T J and
   // number of residuals (after AnalyzeAndGauge).
   std::unique_ptr<CalibrationProblem> fit;
+  // DecideEdgeLag's problem where it decided to estimate the lag: at
+  // `parameters` with `problem`'s options, so that the next stage's solve
+  // starts from it rather than building it again (EstimateNoiseScale uses it
+  // as it is, FitInliers with its loss set; either takes it).
+  std::unique_ptr<CalibrationProblem> next;
   Eigen::MatrixXd information;
   int num_residuals = 0;
   // The details the caller may ask for.

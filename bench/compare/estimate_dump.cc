@@ -37,7 +37,8 @@ void Dump(const std::string& name, const Session& session, MeasurementKind kind)
   std::printf(" sd");
   for (int i = 0; i < r->covariance.rows(); ++i)
     std::printf(" %.17g", std::sqrt(std::max(0.0, r->covariance(i, i))));
-  std::printf(" outliers %zu rank %d\n", r->residuals.outliers.size(), r->rank);
+  std::printf(" outliers %zu rank %d iterations %d\n", r->residuals.outliers.size(), r->rank,
+              r->iterations);
 }
 
 }  // namespace
