@@ -725,6 +725,19 @@ Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nu
   const int n = nuisance_begin < 0 ? jacobian.num_cols : nuisance_begin;
   const int num_nuisance = (jacobian.num_cols - n) / 3;
   Eigen::MatrixXd info = Eigen::MatrixXd::Zero(n, n);
+  if (num_nuisance == 0) {
+    // The same sums in the same order, without the nuisance branches.
+    for (int row = 0; row < jacobian.num_rows; ++row) {
+      const int begin = jacobian.rows[row], end = jacobian.rows[row + 1];
+      for (int a = begin; a < end; ++a) {
+        const double value = jacobian.values[a];
+        double* column = info.data() + static_cast<Eigen::Index>(jacobian.cols[a]);
+        for (int b = begin; b < end; ++b)
+          column[static_cast<Eigen::Index>(jacobian.cols[b]) * n] += value * jacobian.values[b];
+      }
+    }
+    return info;
+  }
   // Per nuisance block: its 3 x 3 information and its coupling with the rest.
   std::vector<Eigen::Matrix3d> own(num_nuisance, Eigen::Matrix3d::Zero());
   std::vector<Eigen::MatrixXd> coupling(num_nuisance);

@@ -66,9 +66,9 @@ double ChiSquareSurvival(double x, double dof) {
   return x <= 0.0 ? 1.0 : RegularizedGammaQ(0.5 * dof, 0.5 * x);
 }
 
-double ChiSquareInverseCdf(double probability, double dof) {
-  CHECK(probability > 0.0 && probability < 1.0) << probability;
-  CHECK(dof > 0.0) << dof;
+namespace {
+
+double InverseCdfByBisection(double probability, double dof) {
   // The CDF is increasing: bracket, then bisect to relative 1e-13.
   double lo = 0.0, hi = std::max(1.0, dof);
   while (ChiSquareCdf(hi, dof) < probability) hi *= 2.0;
@@ -77,6 +77,21 @@ double ChiSquareInverseCdf(double probability, double dof) {
     (ChiSquareCdf(mid, dof) < probability ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
+}
+
+}  // namespace
+
+double ChiSquareInverseCdf(double probability, double dof) {
+  CHECK(probability > 0.0 && probability < 1.0) << probability;
+  CHECK(dof > 0.0) << dof;
+  // The estimators ask for one quantile several times per estimate (a
+  // bisection of ~45 CDFs each time): the last answer per thread is kept.
+  thread_local double last_probability = -1.0, last_dof = -1.0, last_quantile = 0.0;
+  if (probability == last_probability && dof == last_dof) return last_quantile;
+  last_probability = probability;
+  last_dof = dof;
+  last_quantile = InverseCdfByBisection(probability, dof);
+  return last_quantile;
 }
 
 double NoncentralChiSquareCdf(double x, double dof, double lambda) {

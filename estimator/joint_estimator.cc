@@ -41,9 +41,8 @@ Status JointEstimatorOptions::Check() const {
             "missing (initialization is kGiven)");
 }
 
-double ChiSquareQuantile(int dof, double probability) {
-  CHECK(dof == 1 || dof == 3) << "dof " << dof;
-  CHECK(probability > 0.0 && probability < 1.0);
+namespace {
+double ChiSquareQuantileByBisection(int dof, double probability) {
   // CDFs: chi2_1: erf(sqrt(x/2)); chi2_3: erf(sqrt(x/2)) - sqrt(2x/pi) e^(-x/2).
   auto cdf = [dof](double x) {
     const double e = std::erf(std::sqrt(0.5 * x));
@@ -56,6 +55,21 @@ double ChiSquareQuantile(int dof, double probability) {
     (cdf(mid) < probability ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
+}
+}  // namespace
+
+double ChiSquareQuantile(int dof, double probability) {
+  CHECK(dof == 1 || dof == 3) << "dof " << dof;
+  CHECK(probability > 0.0 && probability < 1.0);
+  // Each outlier round asks for both quantiles at one probability (a
+  // bisection of ~40 CDFs each): the last answer per dof and thread is kept.
+  thread_local double last_probability[2] = {-1.0, -1.0}, last_quantile[2] = {0.0, 0.0};
+  const int k = dof == 1 ? 0 : 1;
+  if (probability != last_probability[k]) {
+    last_probability[k] = probability;
+    last_quantile[k] = ChiSquareQuantileByBisection(dof, probability);
+  }
+  return last_quantile[k];
 }
 
 std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& session) {
