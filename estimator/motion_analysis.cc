@@ -172,10 +172,16 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
     std::vector<int> members;
   };
   std::vector<Group> groups;
+  // Each member's rotation vector from q0, kept for the angles below (the
+  // same expression as RelativeRotation's, computed once).
+  std::vector<Eigen::Vector3d> rotation(session.observations.size());
+  const double cos_same_axis = std::cos(options.same_axis_deg * kDegToRad);
   for (int i : pool) {
-    Eigen::Vector3d axis;
-    double angle;
-    RelativeRotation(q0, session.observations[i].base_from_flange.rotation, &axis, &angle);
+    const Eigen::Vector3d& v = rotation[i] = LogSO3(
+        (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
+    const double norm = v.norm();
+    const double angle = norm * kRadToDeg;
+    Eigen::Vector3d axis = norm > 0.0 ? Eigen::Vector3d(v / norm) : Eigen::Vector3d::UnitZ();
     if (angle <= options.same_orientation_deg) {
       repeated.push_back(i);
       continue;
@@ -183,7 +189,7 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
     if (axis.z() < 0.0) axis = -axis;
     bool placed = false;
     for (Group& g : groups) {
-      if (SameAxis(g.axis, axis, options.same_axis_deg)) {
+      if (std::abs(g.axis.dot(axis)) >= cos_same_axis) {  // SameAxis.
         g.members.push_back(i);
         if (angle > g.largest_deg) {
           g.largest_deg = angle;
@@ -200,11 +206,8 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
   for (const Group& g : groups) {
     // Distinct orientations among the group, by signed angle about its axis.
     std::vector<double> angles{0.0};
-    for (int i : g.members) {
-      const Eigen::Vector3d v = LogSO3(
-          (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
-      angles.push_back(v.dot(g.axis) * kRadToDeg);
-    }
+    angles.reserve(g.members.size() + 1);
+    for (int i : g.members) angles.push_back(rotation[i].dot(g.axis) * kRadToDeg);
     std::sort(angles.begin(), angles.end());
     int distinct = 1;
     for (size_t k = 1; k < angles.size(); ++k)
@@ -240,6 +243,7 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
         if (references.size() < kMaxArcReferences) references.push_back(g.front());
       for (int r : references) {
         std::vector<int> pool;
+        pool.reserve(remaining.size());
         for (int i : remaining)
           if (i != r) pool.push_back(i);
         ArcCandidate c = BestArcFrom(session, r, pool, options);
