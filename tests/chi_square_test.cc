@@ -33,6 +33,17 @@ TEST(ChiSquareTest, QuantilesByTable) {
   EXPECT_NEAR(ChiSquareCdf(ChiSquareInverseCdf(0.3, 4.5), 4.5), 0.3, 1e-12);
 }
 
+// The last quantile is kept (per thread): asked again, or after another
+// probability or dof, each answer is still its own table value.
+TEST(ChiSquareTest, RepeatedAndAlternatingQuantilesKeepTheirValues) {
+  for (int round = 0; round < 2; ++round) {
+    EXPECT_NEAR(ChiSquareInverseCdf(0.99, 3), 11.344866730144373, 1e-9);
+    EXPECT_NEAR(ChiSquareInverseCdf(0.99, 3), 11.344866730144373, 1e-9);
+    EXPECT_NEAR(ChiSquareCdf(ChiSquareInverseCdf(0.99, 6), 6), 0.99, 1e-12);
+    EXPECT_NEAR(ChiSquareInverseCdf(0.95, 6), 12.591587243743977, 1e-9);
+  }
+}
+
 TEST(ChiSquareTest, NoncentralMatchesItsDefinition) {
   // dof 1: X = (z + mu)^2, so P(X <= x) = Phi(sqrt x - mu) - Phi(-sqrt x - mu);
   // mu = 3 (lambda 9), x = 6.

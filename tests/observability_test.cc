@@ -119,6 +119,36 @@ TEST(ObservabilityTest, TwoRotationAxesDetermineAllNine) {
   EXPECT_TRUE(std::isfinite(obs.condition_number));
 }
 
+// The joint estimate hands AnalyzeObservability the Jacobian of its
+// information's evaluation: the same matrix as Jacobian(), and the same
+// analysis as from its own evaluation, with and without a prior's rows (the
+// reference singular value then comes from the measurements' rows alone).
+TEST(ObservabilityTest, GivenJacobianGivesTheSameAnalysis) {
+  for (const bool prior : {false, true}) {
+    Session s = Skeleton(0.01);
+    AddTranslations(&s, kDown);
+    for (double angle : {20.0, -25.0, 40.0})
+      Add(&s, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+    if (prior) s.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.01};
+    CalibrationProblem problem(s, Truth(s), ProblemOptions::WithNoiseOf(s));
+    Eigen::MatrixXd jacobian;
+    int num_residuals = 0;
+    ASSERT_TRUE(problem.Information(&num_residuals, &jacobian).ok());
+    const StatusOr<Eigen::MatrixXd> own = problem.Jacobian();
+    ASSERT_TRUE(own.ok());
+    EXPECT_EQ(jacobian, *own);
+    const StatusOr<Observability> given = AnalyzeObservability(problem, s, {}, &jacobian);
+    const StatusOr<Observability> evaluated = AnalyzeObservability(problem, s);
+    ASSERT_TRUE(given.ok() && evaluated.ok());
+    // One rotation axis: rank 8 without the prior, 9 with it.
+    EXPECT_EQ(given->rank, prior ? 9 : 8);
+    EXPECT_EQ(given->rank, evaluated->rank);
+    EXPECT_EQ(given->scaled_singular_values, evaluated->scaled_singular_values);
+    EXPECT_EQ(given->null_space, evaluated->null_space);
+    EXPECT_EQ(given->unobservable, evaluated->unobservable);
+  }
+}
+
 TEST(ObservabilityTest, PivotLeavesTheSensorRotationAboutThePivotPoint) {
   Session s = Skeleton(0.01);
   const Eigen::Vector3d pivot(3.0, -2.0, 40.0);
