@@ -49,7 +49,8 @@ int main(int argc, char** argv) {
   const int n = argc > 1 ? std::atoi(argv[1]) : 100;
   // The paper's cell and random cells; droplets (outliers for the robust
   // pass), 3 ms beam latency (the edge lag), the noise left to estimate.
-  for (const std::string variant : {"paper", "random", "spurious", "latency", "unknown-noise"}) {
+  for (const char* variant_name : {"paper", "random", "spurious", "latency", "unknown-noise"}) {
+    const std::string variant = variant_name;
     for (int i = 0; i < n; ++i) {
       SimulationOptions s;
       s.scenario = variant == "random" ? "random" : "paper";
