@@ -663,21 +663,35 @@ StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   return jacobian;
 }
 
+namespace {
+Eigen::MatrixXd Dense(const ceres::CRSMatrix& jacobian) {
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian.num_rows, jacobian.num_cols);
+  for (int row = 0; row < jacobian.num_rows; ++row)
+    for (int a = jacobian.rows[row]; a < jacobian.rows[row + 1]; ++a)
+      dense(row, jacobian.cols[a]) = jacobian.values[a];
+  return dense;
+}
+}  // namespace
+
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
   // The robot shifts held where they are: the geometry of the measurements.
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(false);
   if (!jacobian.ok()) return jacobian.status();
-  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
-  for (int row = 0; row < jacobian->num_rows; ++row)
-    for (int a = jacobian->rows[row]; a < jacobian->rows[row + 1]; ++a)
-      dense(row, jacobian->cols[a]) = jacobian->values[a];
-  return dense;
+  return Dense(*jacobian);
 }
 
-StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals,
+                                                          Eigen::MatrixXd* dense) {
   const bool shifts = has_robot_shifts();
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
   if (!jacobian.ok()) return jacobian.status();
+  if (dense && !shifts) {
+    *dense = Dense(*jacobian);
+  } else if (dense) {
+    StatusOr<Eigen::MatrixXd> without_shifts = Jacobian();
+    if (!without_shifts.ok()) return without_shifts.status();
+    *dense = std::move(*without_shifts);
+  }
   // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
   // degrees of freedom are the rows without the priors'.
   const int num_shift_columns = jacobian->num_cols - num_tangent();
@@ -711,6 +725,19 @@ Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nu
   const int n = nuisance_begin < 0 ? jacobian.num_cols : nuisance_begin;
   const int num_nuisance = (jacobian.num_cols - n) / 3;
   Eigen::MatrixXd info = Eigen::MatrixXd::Zero(n, n);
+  if (num_nuisance == 0) {
+    // The same sums in the same order, without the nuisance branches.
+    for (int row = 0; row < jacobian.num_rows; ++row) {
+      const int begin = jacobian.rows[row], end = jacobian.rows[row + 1];
+      for (int a = begin; a < end; ++a) {
+        const double value = jacobian.values[a];
+        double* column = info.data() + static_cast<Eigen::Index>(jacobian.cols[a]);
+        for (int b = begin; b < end; ++b)
+          column[static_cast<Eigen::Index>(jacobian.cols[b]) * n] += value * jacobian.values[b];
+      }
+    }
+    return info;
+  }
   // Per nuisance block: its 3 x 3 information and its coupling with the rest.
   std::vector<Eigen::Matrix3d> own(num_nuisance, Eigen::Matrix3d::Zero());
   std::vector<Eigen::MatrixXd> coupling(num_nuisance);

@@ -202,13 +202,14 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
-  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals);
+  Eigen::MatrixXd jacobian;  // Of the same evaluation.
+  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals, &jacobian);
   if (!evaluated.ok()) return evaluated.status();
   state->information = std::move(*evaluated);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
   StatusOr<Observability> observability =
-      AnalyzeObservability(*problem, session, options.observability);
+      AnalyzeObservability(*problem, session, options.observability, &jacobian);
   if (!observability.ok()) return observability.status();
   est.observability = std::move(*observability);
   return Status::Ok();
@@ -376,7 +377,8 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   // Robot shifts are 3 unknowns per stay, each in its stay's rows only: the
   // Schur solver eliminates them first.
   ceres::Solver::Options solver = options;
-  if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
+  if (problem->has_robot_shifts() && (solver.linear_solver_type == ceres::DENSE_QR ||
+                                      solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
     solver.linear_solver_type = ceres::DENSE_SCHUR;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);
@@ -485,19 +487,24 @@ Status DecideEdgeLag(const Session& session, const JointEstimatorOptions& option
   if (!state->any_edges || options.estimate_radius) return Status::Ok();
   ProblemOptions with_lag = state->problem;
   with_lag.estimate_edge_lag = true;
-  CalibrationProblem problem(session, state->parameters, with_lag);
-  if (!problem.estimates_edge_lag()) return Status::Ok();
+  auto problem = std::make_unique<CalibrationProblem>(session, state->parameters, with_lag);
+  if (!problem->estimates_edge_lag()) return Status::Ok();
   const StatusOr<Observability> observability =
-      AnalyzeObservability(problem, session, options.observability);
+      AnalyzeObservability(*problem, session, options.observability);
   if (!observability.ok()) return observability.status();
-  state->problem.estimate_edge_lag = observability->determined[problem.layout().EdgeLag()];
+  state->problem.estimate_edge_lag = observability->determined[problem->layout().EdgeLag()];
+  if (state->problem.estimate_edge_lag) state->next = std::move(problem);
   return Status::Ok();
 }
 
 Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& options,
                           JointState* state) {
   if (state->estimate.sigma_known) return Status::Ok();
-  CalibrationProblem problem(session, state->parameters, state->problem);
+  // The noise levels change: the inliers' fit is built anew after this one.
+  std::unique_ptr<CalibrationProblem> built = std::move(state->next);
+  if (!built)
+    built = std::make_unique<CalibrationProblem>(session, state->parameters, state->problem);
+  CalibrationProblem& problem = *built;
   ceres::Solver::Summary summary;
   if (Status s = SolveRewhitened(options.solver, &problem, &summary, &state->estimate); !s.ok())
     return s;
@@ -522,7 +529,12 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   JointEstimate& est = state->estimate;
   ProblemOptions first = state->problem;
   first.loss = options.loss;
-  state->fit = std::make_unique<CalibrationProblem>(session, state->parameters, first);
+  if (state->next) {
+    state->fit = std::move(state->next);
+    state->fit->SetLoss(first.loss, first.loss_scale);
+  } else {
+    state->fit = std::make_unique<CalibrationProblem>(session, state->parameters, first);
+  }
   CalibrationProblem& problem = *state->fit;
   // The first fit's residuals, for the outlier count (OutliersOfTheNoise).
   std::vector<Eigen::VectorXd> first_fit;

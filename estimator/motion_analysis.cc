@@ -29,12 +29,18 @@ void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
 
 namespace {
 
+// Up to this many groups a plain scan over them is cheaper than the grid's
+// 3^N cell look-ups per key (81 for a quaternion: most of a 20-pose joint
+// estimate's motion analysis went there).
+constexpr size_t kMaxScannedGroups = 32;
+
 // Groups `items` so that each joins the first group (in order of creation)
 // whose first member is within the tolerance, as a scan over all groups
-// would, but through a hash grid of cell size `cell` over `key(item)` (the
-// neighbouring cells hold every group within reach): linear, not quadratic,
-// in the number of observations. `keys(item)` may give several points (a
-// quaternion and its negative); `near(a, b)` is the exact test.
+// would, but, past kMaxScannedGroups groups, through a hash grid of cell
+// size `cell` over `key(item)` (the neighbouring cells hold every group
+// within reach): linear, not quadratic, in the number of observations.
+// `keys(item)` may give several points (a quaternion and its negative);
+// `near(a, b)` is the exact test.
 template <int N, typename Keys, typename Near>
 std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys,
                                           Near near) {
@@ -62,7 +68,8 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     }
     return c;
   };
-  for (int item : items) {
+  // The first group within reach of `item` through the grid, -1 for none.
+  auto find_in_grid = [&](int item) {
     int found = -1;
     for (const Eigen::Matrix<double, N, 1>& x : keys(item)) {
       const Cell center = cell_of(x);
@@ -77,11 +84,25 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
           if ((found < 0 || g < found) && near(groups[g].front(), item)) found = g;
       }
     }
+    return found;
+  };
+  for (int item : items) {
+    int found = -1;
+    if (groups.size() <= kMaxScannedGroups) {
+      for (size_t g = 0; g < groups.size() && found < 0; ++g)
+        if (near(groups[g].front(), item)) found = static_cast<int>(g);
+    } else {
+      if (grid.empty())  // The scan gives way to the grid: the groups so far.
+        for (size_t g = 0; g < groups.size(); ++g)
+          grid[cell_of(keys(groups[g].front()).front())].push_back(static_cast<int>(g));
+      found = find_in_grid(item);
+    }
     if (found >= 0) {
       groups[found].push_back(item);
     } else {
       groups.push_back({item});
-      grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
+      if (!grid.empty())
+        grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
     }
   }
   return groups;
@@ -108,11 +129,19 @@ std::vector<std::vector<int>> GroupByOrientation(const Session& session,
         session.observations[i].base_from_flange.rotation.normalized().coeffs();
     return std::vector<Eigen::Vector4d>{q, -q};
   };
-  return GroupWithin<4>(
-      items, 2.0 * std::sin(0.25 * tol_deg * kDegToRad), quaternions, [&](int a, int b) {
-        return RotationErrorDeg(session.observations[a].base_from_flange.rotation,
-                                session.observations[b].base_from_flange.rotation) <= tol_deg;
-      });
+  const double chord = 2.0 * std::sin(0.25 * tol_deg * kDegToRad);
+  return GroupWithin<4>(items, chord, quaternions, [&](int a, int b) {
+    // Quaternions further apart than the chord (by more than round-off)
+    // are of rotations beyond the tolerance: no need of the exact angle.
+    const Eigen::Vector4d qa =
+        session.observations[a].base_from_flange.rotation.normalized().coeffs();
+    const Eigen::Vector4d qb =
+        session.observations[b].base_from_flange.rotation.normalized().coeffs();
+    const double limit = chord * (1.0 + 1e-6);
+    if (std::min((qa - qb).squaredNorm(), (qa + qb).squaredNorm()) > limit * limit) return false;
+    return RotationErrorDeg(session.observations[a].base_from_flange.rotation,
+                            session.observations[b].base_from_flange.rotation) <= tol_deg;
+  });
 }
 
 // Arc searches try at most this many distinct orientations of one flange
@@ -143,10 +172,16 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
     std::vector<int> members;
   };
   std::vector<Group> groups;
+  // Each member's rotation vector from q0, kept for the angles below (the
+  // same expression as RelativeRotation's, computed once).
+  std::vector<Eigen::Vector3d> rotation(session.observations.size());
+  const double cos_same_axis = std::cos(options.same_axis_deg * kDegToRad);
   for (int i : pool) {
-    Eigen::Vector3d axis;
-    double angle;
-    RelativeRotation(q0, session.observations[i].base_from_flange.rotation, &axis, &angle);
+    const Eigen::Vector3d& v = rotation[i] = LogSO3(
+        (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
+    const double norm = v.norm();
+    const double angle = norm * kRadToDeg;
+    Eigen::Vector3d axis = norm > 0.0 ? Eigen::Vector3d(v / norm) : Eigen::Vector3d::UnitZ();
     if (angle <= options.same_orientation_deg) {
       repeated.push_back(i);
       continue;
@@ -154,7 +189,7 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
     if (axis.z() < 0.0) axis = -axis;
     bool placed = false;
     for (Group& g : groups) {
-      if (SameAxis(g.axis, axis, options.same_axis_deg)) {
+      if (std::abs(g.axis.dot(axis)) >= cos_same_axis) {  // SameAxis.
         g.members.push_back(i);
         if (angle > g.largest_deg) {
           g.largest_deg = angle;
@@ -171,11 +206,8 @@ ArcCandidate BestArcFrom(const Session& session, int reference, const std::vecto
   for (const Group& g : groups) {
     // Distinct orientations among the group, by signed angle about its axis.
     std::vector<double> angles{0.0};
-    for (int i : g.members) {
-      const Eigen::Vector3d v = LogSO3(
-          (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
-      angles.push_back(v.dot(g.axis) * kRadToDeg);
-    }
+    angles.reserve(g.members.size() + 1);
+    for (int i : g.members) angles.push_back(rotation[i].dot(g.axis) * kRadToDeg);
     std::sort(angles.begin(), angles.end());
     int distinct = 1;
     for (size_t k = 1; k < angles.size(); ++k)
@@ -211,6 +243,7 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
         if (references.size() < kMaxArcReferences) references.push_back(g.front());
       for (int r : references) {
         std::vector<int> pool;
+        pool.reserve(remaining.size());
         for (int i : remaining)
           if (i != r) pool.push_back(i);
         ArcCandidate c = BestArcFrom(session, r, pool, options);
