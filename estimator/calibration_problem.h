@@ -223,6 +223,9 @@ class CalibrationProblem {
   // blocks in blocks() order (block.size rows each), columns as
   // Information(). Fails as it.
   StatusOr<Eigen::MatrixXd> Jacobian();
+  // The same, sparse (compressed rows): no dense rows x unknowns matrix for
+  // a session of a million measurements.
+  StatusOr<ceres::CRSMatrix> SparseJacobian() { return EvaluateJacobian(false); }
 
   int num_observations_used() const { return num_observations_used_; }
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <unordered_map>
+#include <cstdint>
 
 #include "core/geometry.h"
 #include "core/option_check.h"
@@ -39,15 +39,44 @@ template <int N, typename Keys, typename Near>
 std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys,
                                           Near near) {
   using Cell = std::array<long long, N>;
-  struct CellHash {
-    size_t operator()(const Cell& c) const {
-      size_t h = 1469598103934665603ull;
-      for (long long v : c) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
-      return h;
-    }
+  auto hash = [](const Cell& c) {
+    uint64_t h = 1469598103934665603ull;
+    for (long long v : c) h = (h ^ static_cast<uint64_t>(v)) * 1099511628211ull;
+    return h ^ (h >> 29);
   };
-  std::unordered_map<Cell, std::vector<int>, CellHash> grid;  // Cell -> group indices.
+  // The grid as an open-addressing table (cells inline, a power of two at
+  // most half full) of pairs of cells (2^N pairs cover the 3^N neighbours)
+  // with each pair's groups chained through `next_in_pair`, and the occupied
+  // pairs' hashes as bits (16 per item: in cache), which skip most, empty: at
+  // 100,000 poses a node-based map of the cells themselves made the grouping
+  // cost 10 us per pose in cache misses. A bit never misses an occupied
+  // pair, and a group counts only with its leader's cell among the 3^N
+  // neighbours: the groups are those of the scan over the 3^N cells.
+  size_t num_slots = 1024;
+  while (num_slots < 2 * items.size()) num_slots *= 2;
+  struct Slot {
+    Cell cell;
+    int head = -1;  // Its last group; -1: an empty slot.
+  };
+  std::vector<Slot> slots(num_slots);
+  const size_t num_bits = 8 * num_slots;
+  std::vector<uint64_t> occupied(num_bits / 64, 0);
+  auto bit = [&](uint64_t h) {
+    const size_t b = h & (num_bits - 1);
+    return std::make_pair(b / 64, uint64_t{1} << (b % 64));
+  };
+  auto slot_of = [&](const Cell& c, uint64_t h) -> Slot& {
+    for (size_t i = h & (num_slots - 1);; i = (i + 1) & (num_slots - 1))
+      if (slots[i].head < 0 || slots[i].cell == c) return slots[i];
+  };
   std::vector<std::vector<int>> groups;
+  // Per group: its first member, its cell, the previous group in its pair.
+  std::vector<int> leader, next_in_pair;
+  std::vector<Cell> leader_cell;
+  auto pair_of = [](Cell c) {
+    for (long long& v : c) v = v >= 0 ? v / 2 : -((1 - v) / 2);  // floor(v / 2).
+    return c;
+  };
   // Cell indices are clamped (NaN to the low end) so that the conversion is
   // defined for any input; far-out points then share a cell, and the exact
   // test still decides.
@@ -62,27 +91,47 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     }
     return c;
   };
+  constexpr int kPairs = 1 << N;
   for (int item : items) {
     int found = -1;
-    for (const Eigen::Matrix<double, N, 1>& x : keys(item)) {
+    const auto item_keys = keys(item);
+    for (const Eigen::Matrix<double, N, 1>& x : item_keys) {
       const Cell center = cell_of(x);
-      // All 3^N neighbours.
-      Cell c;
-      for (int code = 0; code < static_cast<int>(std::pow(3, N)); ++code) {
-        int rest = code;
-        for (int d = 0; d < N; ++d, rest /= 3) c[d] = center[d] + rest % 3 - 1;
-        const auto it = grid.find(c);
-        if (it == grid.end()) continue;
-        for (int g : it->second)
-          if ((found < 0 || g < found) && near(groups[g].front(), item)) found = g;
+      // The pairs of cells center - 1 .. center + 1 (two per axis).
+      Cell low = center, p;
+      for (long long& v : low) --v;
+      low = pair_of(low);
+      for (int code = 0; code < kPairs; ++code) {
+        for (int d = 0; d < N; ++d) p[d] = low[d] + ((code >> d) & 1);
+        const uint64_t h = hash(p);
+        const auto [word, mask] = bit(h);
+        if (!(occupied[word] & mask)) continue;
+        for (int g = slot_of(p, h).head; g >= 0; g = next_in_pair[g]) {
+          if (found >= 0 && g > found) continue;
+          bool neighbour = true;
+          for (int d = 0; d < N; ++d)
+            neighbour = neighbour && leader_cell[g][d] >= center[d] - 1 &&
+                        leader_cell[g][d] <= center[d] + 1;
+          if (neighbour && near(leader[g], item)) found = g;
+        }
       }
     }
     if (found >= 0) {
       groups[found].push_back(item);
-    } else {
-      groups.push_back({item});
-      grid[cell_of(keys(item).front())].push_back(static_cast<int>(groups.size()) - 1);
+      continue;
     }
+    const int g = static_cast<int>(groups.size());
+    groups.push_back({item});
+    leader.push_back(item);
+    leader_cell.push_back(cell_of(item_keys.front()));
+    const Cell p = pair_of(leader_cell.back());
+    const uint64_t h = hash(p);
+    Slot& slot = slot_of(p, h);
+    slot.cell = p;
+    next_in_pair.push_back(slot.head);
+    slot.head = g;
+    const auto [word, mask] = bit(h);
+    occupied[word] |= mask;
   }
   return groups;
 }

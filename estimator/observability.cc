@@ -1,6 +1,7 @@
 #include "estimator/observability.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -198,6 +199,66 @@ std::vector<std::string> Describe(const Eigen::MatrixXd& n, const CalibrationPro
   return words;
 }
 
+// The rows of a tall matrix as they come: up to `max_rows` the rows
+// themselves, beyond that the R factor of their QR decomposition (n x n,
+// R^T R = A^T A: the same singular values and right singular vectors to
+// rounding), updated a chunk of rows at a time.
+class RowReducer {
+ public:
+  RowReducer(int n, int max_rows) : n_(n), max_rows_(std::max(max_rows, n)) {}
+
+  void Add(const Eigen::RowVectorXd& row) {
+    ++num_rows_;
+    if (!reduced_) {
+      dense_.push_back(row);
+      if (static_cast<int>(dense_.size()) > max_rows_) Reduce();
+      return;
+    }
+    chunk_.row(chunk_rows_++) = row;
+    if (chunk_rows_ == chunk_.rows()) Reduce();
+  }
+  // Every row added so far, or their R.
+  Eigen::MatrixXd Rows() {
+    if (reduced_) {
+      Reduce();
+      return r_;
+    }
+    Eigen::MatrixXd all(dense_.size(), n_);
+    for (size_t i = 0; i < dense_.size(); ++i) all.row(i) = dense_[i];
+    return all;
+  }
+  int num_rows() const { return num_rows_; }
+
+ private:
+  static constexpr int kChunk = 1024;
+
+  // R of [R; the rows not yet in it].
+  void Reduce() {
+    Eigen::MatrixXd stacked;
+    if (!reduced_) {
+      stacked = Rows();
+      dense_.clear();
+      dense_.shrink_to_fit();
+      reduced_ = true;
+      chunk_.resize(kChunk, n_);
+    } else {
+      if (chunk_rows_ == 0) return;
+      stacked.resize(n_ + chunk_rows_, n_);
+      stacked << r_, chunk_.topRows(chunk_rows_);
+      chunk_rows_ = 0;
+    }
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(stacked);
+    r_ = qr.matrixQR().topRows(n_).triangularView<Eigen::Upper>();
+  }
+
+  int n_, max_rows_;
+  int num_rows_ = 0;
+  bool reduced_ = false;
+  std::vector<Eigen::RowVectorXd> dense_;
+  Eigen::MatrixXd r_, chunk_;
+  int chunk_rows_ = 0;
+};
+
 // The indices of the column-scaled geometric Jacobian `g` (Driels &
 // Pathre), over its first obs->rank singular values.
 void SetIndices(const Eigen::MatrixXd& g, Observability* obs) {
@@ -226,7 +287,7 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   BEAMCAL_CHECK_OPTIONS(options);
   const int n = problem.num_tangent();
   const CalibrationParameters x = problem.Parameters();
-  StatusOr<Eigen::MatrixXd> jacobian = problem.Jacobian();
+  StatusOr<ceres::CRSMatrix> jacobian = problem.SparseJacobian();
   if (!jacobian.ok()) return jacobian.status();
   Observability obs;
   obs.num_parameters = n;
@@ -251,23 +312,41 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   // in {S}, R^T (y - p), through some G, so its p columns are J_p = -G R^T
   // and, with the measured lever arm R (m - c) in place of y - p - R c, its
   // rotation columns are G R^T [R (m - c)]_x 2 = -2 J_p [R (m - c)]_x.
-  const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
-  Eigen::MatrixXd g = std::move(*jacobian);
-  int row = 0;
   // A latched edge has no measured lever arm (its pose moves with each edge):
   // its own rotation columns, moved to the centroid (p = p_c - R c adds
   // 2 J_p [R c]_x), are already geometric, the model's edge lying on the
-  // measured path.
-  // The Jacobian's rows are the active blocks' (a left-out outlier has none).
+  // measured path. The Jacobian's rows are the active blocks' (a left-out
+  // outlier has none); the measurements' rows go to `rows` (all of them or
+  // their R), the priors' (a few) are kept.
+  const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
+  RowReducer rows(n, options.max_dense_rows);
+  std::vector<Eigen::RowVectorXd> prior_rows;
+  int row = 0;
   for (const CalibrationProblem::Block& b : problem.blocks()) {
     if (!b.active) continue;
+    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(b.size, n);
+    for (int i = 0; i < b.size; ++i)
+      for (int a = jacobian->rows[row + i]; a < jacobian->rows[row + i + 1]; ++a)
+        g(i, jacobian->cols[a]) = jacobian->values[a];
     if (b.latched)
-      g.block(row, 0, b.size, 3) += 2.0 * g.block(row, 3, b.size, 3) * Skew(r * obs.centroid);
+      g.block(0, 0, b.size, 3) += 2.0 * g.block(0, 3, b.size, 3) * Skew(r * obs.centroid);
     else if (!b.prior)
-      g.block(row, 0, b.size, 3) =
-          -2.0 * g.block(row, 3, b.size, 3) * Skew(r * (obs.points[b.observation] - obs.centroid));
+      g.block(0, 0, b.size, 3) =
+          -2.0 * g.block(0, 3, b.size, 3) * Skew(r * (obs.points[b.observation] - obs.centroid));
+    for (int i = 0; i < b.size; ++i)
+      if (b.prior)
+        prior_rows.push_back(g.row(i));
+      else
+        rows.Add(g.row(i));
     row += b.size;
   }
+  *jacobian = ceres::CRSMatrix();  // Its memory back before the decompositions.
+  const Eigen::MatrixXd measured = rows.Rows();
+  const int num_total = rows.num_rows() + static_cast<int>(prior_rows.size());
+  // The measurements' rows, then the priors' (blocks() order: the prior last).
+  Eigen::MatrixXd g(measured.rows() + prior_rows.size(), n);
+  g.topRows(measured.rows()) = measured;
+  for (size_t i = 0; i < prior_rows.size(); ++i) g.row(measured.rows() + i) = prior_rows[i];
 
   // The judgement, in the physical metric (rotations about the centroid as
   // mm at kLeverArmMm, lengths in mm), where every column says how far the
@@ -276,31 +355,20 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   // direction of the measurements does. A prior is a constraint of the
   // geometry whatever its sigma: its rows count at that reference weight
   // (its sigma shows in the covariance). A common factor on every sigma
-  // scales all singular values alike: no rank change.
+  // scales all singular values alike: no rank change. (R D is the R of the
+  // rows scaled by D.)
   const Eigen::VectorXd metric = problem.layout().TangentToMetric();
   Eigen::MatrixXd g_phys = g * metric.cwiseInverse().asDiagonal();
-  std::vector<int> prior_rows;
-  Eigen::MatrixXd measurements(g.rows(), n);
-  int num_rows = 0;
-  row = 0;
-  for (const CalibrationProblem::Block& b : problem.blocks()) {
-    if (!b.active) continue;
-    for (int i = 0; i < b.size; ++i)
-      if (b.prior)
-        prior_rows.push_back(row + i);
-      else
-        measurements.row(num_rows++) = g_phys.row(row + i);
-    row += b.size;
-  }
+  const int num_measured = static_cast<int>(measured.rows());
   const double reference =
-      num_rows > 0
-          ? Eigen::JacobiSVD<Eigen::MatrixXd>(measurements.topRows(num_rows)).singularValues()(0)
+      num_measured > 0
+          ? Eigen::JacobiSVD<Eigen::MatrixXd>(g_phys.topRows(num_measured)).singularValues()(0)
           : 1.0;
-  for (int i : prior_rows)
+  for (int i = num_measured; i < g_phys.rows(); ++i)
     if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
   Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
   Eigen::MatrixXd v = Eigen::MatrixXd::Identity(n, n);
-  if (g.rows() > 0) {
+  if (num_total > 0) {
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(g_phys, Eigen::ComputeFullV);
     s.head(svd.singularValues().size()) = svd.singularValues();
     v = svd.matrixV();

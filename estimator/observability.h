@@ -27,11 +27,17 @@ struct ObservabilityOptions {
   // A determined direction whose 1-sigma exceeds this (mm; rotations count
   // as mm at kLeverArmMm) is weakly determined: a warning with its sigma.
   double weak_sigma_mm = 1.0;
+  // Up to this many Jacobian rows the analysis holds them all; beyond, it
+  // reduces them as they come to their QR factor R (unknowns x unknowns,
+  // the same singular values and right singular vectors to rounding): a
+  // session of 100,000 located TCPs no longer holds five dense copies.
+  int max_dense_rows = 4096;
 
   Status Check() const {
     return OptionCheck("ObservabilityOptions")
         .Greater("weak_sigma_mm", weak_sigma_mm, 0.0)
         .Greater("null_tolerance", null_tolerance, 0.0)
+        .AtLeast("max_dense_rows", max_dense_rows, 0)
         .Less("null_tolerance", null_tolerance, 1.0);
   }
 };

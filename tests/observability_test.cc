@@ -242,5 +242,43 @@ TEST(ObservabilityTest, ZeroColumnNullSpaceReproducerRunsClean) {
   }
 }
 
+
+// Past max_dense_rows the analysis keeps the R factor of the rows instead of
+// the rows: the same rank, null space and indices as with every row held, to
+// rounding (1e-9 relative: R^T R = J^T J to about 1e-15 of its norm here).
+TEST(ObservabilityTest, ReducedRowsGiveTheSameAnalysisAsAllRows) {
+  Session one_axis = Skeleton(0.01);
+  AddTranslations(&one_axis, kDown);
+  for (double angle : {20.0, -25.0, 40.0})
+    Add(&one_axis, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  Session with_prior = one_axis;
+  with_prior.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.02};
+  Session pivot = Skeleton(0.01);
+  for (double angle : {0.0, 20.0, -25.0, 40.0})
+    Add(&pivot, AxisAngle({1, 0, 2}, angle) * kDown, {5, -3, 45});
+  Session two_axes = one_axis;
+  for (double angle : {15.0, -30.0})
+    Add(&two_axes, AxisAngle({1, 0, 0}, angle) * kDown, {2, 4, 41});
+  for (const Session* s : {&one_axis, &with_prior, &pivot, &two_axes}) {
+    CalibrationProblem problem(*s, Truth(*s), ProblemOptions::WithNoiseOf(*s));
+    ObservabilityOptions reduced;
+    reduced.max_dense_rows = 0;
+    const StatusOr<Observability> all = AnalyzeObservability(problem, *s);
+    const StatusOr<Observability> r = AnalyzeObservability(problem, *s, reduced);
+    ASSERT_TRUE(all.ok() && r.ok());
+    EXPECT_EQ(r->rank, all->rank);
+    EXPECT_EQ(r->determined, all->determined);
+    EXPECT_EQ(r->unobservable, all->unobservable);
+    const Eigen::VectorXd& sa = all->scaled_singular_values;
+    ASSERT_EQ(r->scaled_singular_values.size(), sa.size());
+    EXPECT_LE((r->scaled_singular_values - sa).norm(), 1e-9 * sa.norm());
+    EXPECT_NEAR(r->condition_number, all->condition_number, 1e-9 * all->condition_number);
+    // The null spaces as projectors (a basis may turn within its span).
+    const Eigen::MatrixXd pa = Physical(*all) * Physical(*all).transpose();
+    const Eigen::MatrixXd pr = Physical(*r) * Physical(*r).transpose();
+    EXPECT_LE((pr - pa).norm(), 1e-9) << all->rank;
+  }
+}
+
 }  // namespace
 }  // namespace beamcal
