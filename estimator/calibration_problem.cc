@@ -675,6 +675,11 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
 }
 
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+  return Information(num_residuals, nullptr);
+}
+
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(
+    int* num_residuals, std::optional<ceres::CRSMatrix>* jacobian_out) {
   const bool shifts = has_robot_shifts();
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
   if (!jacobian.ok()) return jacobian.status();
@@ -687,6 +692,7 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
     return Status::NotConverged(
         "the information matrix is not finite at this estimate "
         "(the data overflow the arithmetic)");
+  if (jacobian_out && !shifts) *jacobian_out = std::move(*jacobian);
   return information;
 }
 

@@ -219,6 +219,10 @@ class CalibrationProblem {
   // is not finite: a session built in code may hold numbers that overflow the
   // arithmetic.
   StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
+  // The same; without robot shifts it also returns its Jacobian, which is
+  // SparseJacobian()'s (else `jacobian` is left as it was).
+  StatusOr<Eigen::MatrixXd> Information(int* num_residuals,
+                                        std::optional<ceres::CRSMatrix>* jacobian);
   // The whitened Jacobian itself, dense, without the loss: rows of the active
   // blocks in blocks() order (block.size rows each), columns as
   // Information(). Fails as it.

@@ -186,13 +186,16 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
-  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals);
+  std::optional<ceres::CRSMatrix> jacobian;
+  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals, &jacobian);
   if (!evaluated.ok()) return evaluated.status();
   state->information = std::move(*evaluated);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
   StatusOr<Observability> observability =
-      AnalyzeObservability(*problem, session, options.observability);
+      jacobian
+          ? AnalyzeObservability(*problem, session, options.observability, std::move(*jacobian))
+          : AnalyzeObservability(*problem, session, options.observability);
   if (!observability.ok()) return observability.status();
   est.observability = std::move(*observability);
   return Status::Ok();
@@ -353,6 +356,7 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
 // second order in the noise, so the estimate is the maximum-likelihood one
 // to first order and its covariance is the inverse information at C.
 constexpr double kRewhitenTolerance = 1e-6;
+constexpr int kNormalEquationsResiduals = 30000;
 constexpr int kMaxRewhitenRounds = 8;
 
 Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem* problem,
@@ -362,6 +366,14 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   ceres::Solver::Options solver = options;
   if (problem->has_robot_shifts() && solver.linear_solver_type == ceres::DENSE_QR)
     solver.linear_solver_type = ceres::DENSE_SCHUR;
+  // Past kNormalEquationsResiduals rows a QR of the whole Jacobian (a copy
+  // of it, and twice the work) costs more than forming J^T J (unknowns x
+  // unknowns); the whitened Jacobian's condition (below 1e4 in the cells
+  // measured) leaves the normal equations' steps exact to far below the
+  // tolerances. Small sessions keep DENSE_QR.
+  if (solver.linear_solver_type == ceres::DENSE_QR &&
+      problem->problem().NumResiduals() > kNormalEquationsResiduals)
+    solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);
     est->iterations += static_cast<int>(summary->iterations.size());

@@ -284,11 +284,19 @@ void SetIndices(const Eigen::MatrixXd& g, Observability* obs) {
 
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
                                              const ObservabilityOptions& options) {
-  BEAMCAL_CHECK_OPTIONS(options);
-  const int n = problem.num_tangent();
-  const CalibrationParameters x = problem.Parameters();
   StatusOr<ceres::CRSMatrix> jacobian = problem.SparseJacobian();
   if (!jacobian.ok()) return jacobian.status();
+  return AnalyzeObservability(problem, session, options, std::move(*jacobian));
+}
+
+StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
+                                             const ObservabilityOptions& options,
+                                             ceres::CRSMatrix jacobian_rows) {
+  BEAMCAL_CHECK_OPTIONS(options);
+  const int n = problem.num_tangent();
+  CHECK_EQ(jacobian_rows.num_cols, n);
+  const CalibrationParameters x = problem.Parameters();
+  const ceres::CRSMatrix* jacobian = &jacobian_rows;
   Observability obs;
   obs.num_parameters = n;
 
@@ -340,7 +348,7 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
         rows.Add(g.row(i));
     row += b.size;
   }
-  *jacobian = ceres::CRSMatrix();  // Its memory back before the decompositions.
+  jacobian_rows = ceres::CRSMatrix();  // Its memory back before the decompositions.
   const Eigen::MatrixXd measured = rows.Rows();
   const int num_total = rows.num_rows() + static_cast<int>(prior_rows.size());
   // The measurements' rows, then the priors' (blocks() order: the prior last).
