@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <utility>
 
 #include "core/geometry.h"
 #include "core/option_check.h"
@@ -249,7 +250,10 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
       GroupByPosition(session, obs, options.same_position_mm);
 
   std::vector<Arc> arcs;
-  for (std::vector<int> remaining : clusters) {
+  for (const std::vector<int>& cluster : clusters) {
+    // No copy of a cluster too small for an arc (most of a large session's).
+    if (cluster.size() < 3) continue;
+    std::vector<int> remaining = cluster;
     while (remaining.size() >= 3) {
       ArcCandidate best;
       int best_reference = -1;
@@ -413,7 +417,7 @@ MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& option
       for (int g : group) largest = std::max(largest, angles[g]);
       m.rotation_angles_deg.push_back(largest);
     }
-    summary.tools.push_back(m);
+    summary.tools.push_back(std::move(m));
   }
   return summary;
 }
