@@ -53,7 +53,7 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
   // cost 10 us per pose in cache misses. A bit never misses an occupied
   // pair, and a group counts only with its leader's cell among the 3^N
   // neighbours: the groups are those of the scan over the 3^N cells.
-  size_t num_slots = 1024;
+  size_t num_slots = 16;
   while (num_slots < 2 * items.size()) num_slots *= 2;
   struct Slot {
     Cell cell;
