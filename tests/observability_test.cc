@@ -242,7 +242,6 @@ TEST(ObservabilityTest, ZeroColumnNullSpaceReproducerRunsClean) {
   }
 }
 
-
 // Past max_dense_rows the analysis keeps the R factor of the rows instead of
 // the rows: the same rank, null space and indices as with every row held, to
 // rounding (1e-9 relative: R^T R = J^T J to about 1e-15 of its norm here).
