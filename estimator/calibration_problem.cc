@@ -680,18 +680,15 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
   return Dense(*jacobian);
 }
 
-StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals,
-                                                          Eigen::MatrixXd* dense) {
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
+  return Information(num_residuals, nullptr);
+}
+
+StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(
+    int* num_residuals, std::optional<ceres::CRSMatrix>* jacobian_out) {
   const bool shifts = has_robot_shifts();
   StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
   if (!jacobian.ok()) return jacobian.status();
-  if (dense && !shifts) {
-    *dense = Dense(*jacobian);
-  } else if (dense) {
-    StatusOr<Eigen::MatrixXd> without_shifts = Jacobian();
-    if (!without_shifts.ok()) return without_shifts.status();
-    *dense = std::move(*without_shifts);
-  }
   // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
   // degrees of freedom are the rows without the priors'.
   const int num_shift_columns = jacobian->num_cols - num_tangent();
@@ -701,6 +698,7 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals,
     return Status::NotConverged(
         "the information matrix is not finite at this estimate "
         "(the data overflow the arithmetic)");
+  if (jacobian_out && !shifts) *jacobian_out = std::move(*jacobian);
   return information;
 }
 

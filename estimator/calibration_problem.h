@@ -217,13 +217,19 @@ class CalibrationProblem {
   // rotation angle, as ceres::EigenQuaternionManifold). Also returns the
   // number of residuals. Fails (NotConverged) where a residual or a derivative
   // is not finite: a session built in code may hold numbers that overflow the
-  // arithmetic. Where `jacobian` is given, it gets Jacobian() too (from the
-  // same evaluation where the problem has no robot shifts).
-  StatusOr<Eigen::MatrixXd> Information(int* num_residuals, Eigen::MatrixXd* jacobian = nullptr);
+  // arithmetic.
+  StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
+  // The same; without robot shifts it also returns its Jacobian, which is
+  // SparseJacobian()'s (else `jacobian` is left as it was).
+  StatusOr<Eigen::MatrixXd> Information(int* num_residuals,
+                                        std::optional<ceres::CRSMatrix>* jacobian);
   // The whitened Jacobian itself, dense, without the loss: rows of the active
   // blocks in blocks() order (block.size rows each), columns as
   // Information(). Fails as it.
   StatusOr<Eigen::MatrixXd> Jacobian();
+  // The same, sparse (compressed rows): no dense rows x unknowns matrix for
+  // a session of a million measurements.
+  StatusOr<ceres::CRSMatrix> SparseJacobian() { return EvaluateJacobian(false); }
 
   int num_observations_used() const { return num_observations_used_; }
 

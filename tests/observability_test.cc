@@ -131,13 +131,19 @@ TEST(ObservabilityTest, GivenJacobianGivesTheSameAnalysis) {
       Add(&s, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
     if (prior) s.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.01};
     CalibrationProblem problem(s, Truth(s), ProblemOptions::WithNoiseOf(s));
-    Eigen::MatrixXd jacobian;
+    std::optional<ceres::CRSMatrix> jacobian;
     int num_residuals = 0;
     ASSERT_TRUE(problem.Information(&num_residuals, &jacobian).ok());
+    ASSERT_TRUE(jacobian.has_value());
     const StatusOr<Eigen::MatrixXd> own = problem.Jacobian();
     ASSERT_TRUE(own.ok());
-    EXPECT_EQ(jacobian, *own);
-    const StatusOr<Observability> given = AnalyzeObservability(problem, s, {}, &jacobian);
+    Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
+    for (int row = 0; row < jacobian->num_rows; ++row)
+      for (int a = jacobian->rows[row]; a < jacobian->rows[row + 1]; ++a)
+        dense(row, jacobian->cols[a]) = jacobian->values[a];
+    EXPECT_EQ(dense, *own);
+    const StatusOr<Observability> given =
+        AnalyzeObservability(problem, s, {}, std::move(*jacobian));
     const StatusOr<Observability> evaluated = AnalyzeObservability(problem, s);
     ASSERT_TRUE(given.ok() && evaluated.ok());
     // One rotation axis: rank 8 without the prior, 9 with it.
@@ -269,6 +275,43 @@ TEST(ObservabilityTest, ZeroColumnNullSpaceReproducerRunsClean) {
   const StatusOr<CalibrationResult> r = Estimate(*s, options);
   if (r.ok()) {
     EXPECT_LE(r->rank, 9);
+  }
+}
+
+// Past max_dense_rows the analysis keeps the R factor of the rows instead of
+// the rows: the same rank, null space and indices as with every row held, to
+// rounding (1e-9 relative: R^T R = J^T J to about 1e-15 of its norm here).
+TEST(ObservabilityTest, ReducedRowsGiveTheSameAnalysisAsAllRows) {
+  Session one_axis = Skeleton(0.01);
+  AddTranslations(&one_axis, kDown);
+  for (double angle : {20.0, -25.0, 40.0})
+    Add(&one_axis, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  Session with_prior = one_axis;
+  with_prior.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.02};
+  Session pivot = Skeleton(0.01);
+  for (double angle : {0.0, 20.0, -25.0, 40.0})
+    Add(&pivot, AxisAngle({1, 0, 2}, angle) * kDown, {5, -3, 45});
+  Session two_axes = one_axis;
+  for (double angle : {15.0, -30.0})
+    Add(&two_axes, AxisAngle({1, 0, 0}, angle) * kDown, {2, 4, 41});
+  for (const Session* s : {&one_axis, &with_prior, &pivot, &two_axes}) {
+    CalibrationProblem problem(*s, Truth(*s), ProblemOptions::WithNoiseOf(*s));
+    ObservabilityOptions reduced;
+    reduced.max_dense_rows = 0;
+    const StatusOr<Observability> all = AnalyzeObservability(problem, *s);
+    const StatusOr<Observability> r = AnalyzeObservability(problem, *s, reduced);
+    ASSERT_TRUE(all.ok() && r.ok());
+    EXPECT_EQ(r->rank, all->rank);
+    EXPECT_EQ(r->determined, all->determined);
+    EXPECT_EQ(r->unobservable, all->unobservable);
+    const Eigen::VectorXd& sa = all->scaled_singular_values;
+    ASSERT_EQ(r->scaled_singular_values.size(), sa.size());
+    EXPECT_LE((r->scaled_singular_values - sa).norm(), 1e-9 * sa.norm());
+    EXPECT_NEAR(r->condition_number, all->condition_number, 1e-9 * all->condition_number);
+    // The null spaces as projectors (a basis may turn within its span).
+    const Eigen::MatrixXd pa = Physical(*all) * Physical(*all).transpose();
+    const Eigen::MatrixXd pr = Physical(*r) * Physical(*r).transpose();
+    EXPECT_LE((pr - pa).norm(), 1e-9) << all->rank;
   }
 }
 
