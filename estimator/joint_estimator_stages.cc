@@ -372,7 +372,6 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
 // second order in the noise, so the estimate is the maximum-likelihood one
 // to first order and its covariance is the inverse information at C.
 constexpr double kRewhitenTolerance = 1e-6;
-constexpr int kNormalEquationsResiduals = 30000;
 constexpr int kMaxRewhitenRounds = 8;
 
 Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem* problem,
@@ -383,15 +382,6 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   if (problem->has_robot_shifts() && (solver.linear_solver_type == ceres::DENSE_QR ||
                                       solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
     solver.linear_solver_type = ceres::DENSE_SCHUR;
-  // Past kNormalEquationsResiduals rows a QR of the whole Jacobian (a copy
-  // of it, and twice the work) costs more than forming J^T J (unknowns x
-  // unknowns). The steps differ by rounding only, and the last steps before
-  // convergence are far below the tolerances: on the sessions of 100,000
-  // located TCPs compared, the estimates agree to 17 digits. Small sessions
-  // keep DENSE_QR.
-  if (solver.linear_solver_type == ceres::DENSE_QR &&
-      problem->problem().NumResiduals() > kNormalEquationsResiduals)
-    solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);
     est->iterations += static_cast<int>(summary->iterations.size());
