@@ -57,4 +57,12 @@ if(Python3_Interpreter_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_fixed_beam_driver.py
                    --beamcal=$<TARGET_FILE:beamcal> --cells=3 --seed=21)
   set_tests_properties(ExternalFixedBeamDriver PROPERTIES TIMEOUT 600)
+  # Located-TCP sessions of a noisy robot made apart from beamcal
+  # (tests/external_robot_noise.py, its own rotations and cells): robot
+  # noise declared, left out (refused), estimated, and an exact robot.
+  add_test(NAME ExternalRobotNoiseSessions
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_robot_noise.py
+                   --beamcal=$<TARGET_FILE:beamcal> --sessions=40 --seed=17
+                   --keep=${PROJECT_BINARY_DIR}/external_robot_noise)
+  set_tests_properties(ExternalRobotNoiseSessions PROPERTIES LABELS accuracy TIMEOUT 600)
 endif()
