@@ -129,18 +129,32 @@ double BinomialSurvival(int k, int n, double p) {
   if (k <= 0) return 1.0;
   if (k > n || p == 0.0) return 0.0;
   if (p == 1.0) return 1.0;
-  // The first term from logarithms, the rest by the ratio of neighbours.
-  double term = std::exp(std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0) +
-                         k * std::log(p) + (n - k) * std::log1p(-p));
+  // The term at i from logarithms; its neighbours by their ratio. Summed
+  // from k away from the mean: the tail above it where k is above the mean,
+  // else 1 - the head below it (a term that underflows there is of a sum
+  // that does not count).
+  const auto term_at = [&](int i) {
+    return std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) +
+                    i * std::log(p) + (n - i) * std::log1p(-p));
+  };
   const double odds = p / (1.0 - p);
   double sum = 0.0;
-  for (int i = k; i <= n; ++i) {
-    sum += term;
-    // Past the mode the terms fall at least geometrically.
-    if (i > n * p && term < 1e-17 * sum) break;
-    term *= odds * (n - i) / (i + 1.0);
+  if (k > n * p) {
+    double term = term_at(k);
+    for (int i = k; i <= n && term > 0.0; ++i) {
+      sum += term;
+      if (term < 1e-17 * sum) break;  // Past the mode they fall geometrically.
+      term *= odds * (n - i) / (i + 1.0);
+    }
+    return std::min(1.0, sum);
   }
-  return std::min(1.0, sum);
+  double term = term_at(k - 1);
+  for (int i = k - 1; i >= 0 && term > 0.0; --i) {
+    sum += term;
+    if (term < 1e-17 * sum) break;
+    term *= i / (odds * (n - i + 1.0));
+  }
+  return std::max(0.0, 1.0 - sum);
 }
 
 }  // namespace beamcal

@@ -109,12 +109,12 @@ double FitRobustScale(const CalibrationProblem& problem,
 // first fit (robust where the options make it so), counted only where it is
 // 3 of its standard errors above 1. The robust scale alone cannot tell it at
 // a few poses (at 12 located TCPs its limit is twice the declared noise).
-// The words, "" for none; `scale` gets the spread in declared sigmas.
+// The words, "" for none.
 std::string OutliersOfTheNoise(const CalibrationProblem& problem,
                                const std::vector<Eigen::VectorXd>& first_fit,
-                               double outlier_probability, double probability, double* scale) {
+                               double outlier_probability, double probability) {
   double standard_error = 1.0;
-  *scale = FitRobustScale(problem, first_fit, &standard_error);
+  const double scale = FitRobustScale(problem, first_fit, &standard_error);
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
   int tested = 0, beyond = 0, beyond_at_scale = 0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
@@ -124,15 +124,15 @@ std::string OutliersOfTheNoise(const CalibrationProblem& problem,
     if (block.active) continue;
     ++beyond;
     beyond_at_scale += residuals[b].squaredNorm() >
-                       *scale * *scale * ChiSquareQuantile(block.size, 1.0 - outlier_probability);
+                       scale * scale * ChiSquareQuantile(block.size, 1.0 - outlier_probability);
   }
-  if (tested == 0 || *scale <= 1.0 + 3.0 * standard_error ||
+  if (tested == 0 || scale <= 1.0 + 3.0 * standard_error ||
       BinomialSurvival(beyond, tested, outlier_probability) >= probability ||
       BinomialSurvival(beyond_at_scale, tested, outlier_probability) < probability)
     return "";
   return "more of them than the declared noise allows, and " +
          std::to_string(beyond - beyond_at_scale) +
-         " within the outlier limit at the residuals' spread, " + FormatNumber("%.3g", *scale) +
+         " within the outlier limit at the residuals' spread, " + FormatNumber("%.3g", scale) +
          " times the declared noise";
 }
 
@@ -586,9 +586,9 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   double scale = 1.0, max_scale = 1.0;
   std::string why =
       OutliersOfTheModel(session, problem, *state, options.outlier_probability, &scale, &max_scale);
-  if (double spread = 1.0; why.empty())
+  if (why.empty())
     why = OutliersOfTheNoise(problem, first_fit, options.outlier_probability,
-                             options.outlier_probability, &spread);
+                             options.outlier_probability);
   if (!too_many && why.empty()) return Status::Ok();
   const std::string what = too_many ? refusal
                                     : std::to_string(est.outliers.size()) + " of " +

@@ -23,8 +23,11 @@ constexpr std::array<const char*, 3> kNames = {"sensor", "robot.sigma_p", "robot
 constexpr double kFloorP2 = RobotNoise::kMinSigmaMm * RobotNoise::kMinSigmaMm;
 constexpr double kFloorRot2 =
     RobotNoise::kMinSigmaDeg * kDegToRad * RobotNoise::kMinSigmaDeg * kDegToRad;
-// Per source; the sensor's relative to its sigma as it stands.
-constexpr std::array<double, 3> kFloors = {1e-12, kFloorP2, kFloorRot2};
+// Per source (the sensor's is ComponentState::Floor's).
+constexpr std::array<double, 3> kFloors = {0.0, kFloorP2, kFloorRot2};
+// The smallest sensor sigma estimated, mm: below the round-off of noise-free
+// data only (1e-9 mm and less) would an estimate end there.
+constexpr double kMinSensorSigmaMm = 1e-6;
 
 // Where each active measurement block's rows sit in the problem's Jacobian.
 std::vector<int> RowOffsets(const CalibrationProblem& problem) {
@@ -68,6 +71,8 @@ Session WithNoise(const Session& session, const Eigen::Vector3d& variance, bool 
                   double sensor_sigma) {
   Session s = session;
   s.robot = AsRobotNoise(variance);
+  // A per-observation robot (all zero: HasRobotNoise() is false) would win.
+  for (Observation& o : s.observations) o.robot.reset();
   if (sensor_estimated) {
     s.sensor.sigma_tcp = sensor_sigma;
     s.sensor.sigma_tcp_xyz.reset();
@@ -122,14 +127,14 @@ std::string Describe(const NoiseComponents& c) {
     if (!k.separable) {
       std::snprintf(part, sizeof(part),
                     " %s not told apart from the sensor's noise (no pose "
-                    "holds two locates): held at 0, the sensor's carries it;",
-                    k.name.c_str());
-    } else if (k.at_floor) {
+                    "holds two locates): held at its floor, %g mm, the sensor's carries it;",
+                    k.name.c_str(), RobotNoise::kMinSigmaMm);
+    } else if (k.at_floor && k.variance_sigma) {
       // At the boundary the delta method's d var / (2 sigma) means nothing:
       // the bound is that of the variance, sqrt(2 sd).
       std::snprintf(part, sizeof(part),
-                    " %s at 0 (the residuals show none; at most %.2g %s at 2 sigma);",
-                    k.name.c_str(), std::sqrt(2.0 * k.variance_sigma.value_or(0.0)) * unit,
+                    " %s at its floor %g (the residuals show none; at most %.2g %s at 2 sigma);",
+                    k.name.c_str(), sigma, std::sqrt(2.0 * *k.variance_sigma) * unit,
                     rotation ? "deg" : "mm");
     } else if (k.variance_sigma && sigma > 0.0) {
       // The sigma's standard error from the variance's: d sigma = d var / (2 sigma).
@@ -234,6 +239,15 @@ StatusOr<ComponentStep> VarianceComponentStep(CalibrationProblem* robot, Calibra
         c_kl[k][l] += wa.transpose() * cofactor[k] * wq[l] * wa;
       }
   }
+  // Priors (a sensor_height) are rows of known weight outside every source:
+  // they add to N and to no trace.
+  for (size_t b = 0; b < sensor->blocks().size(); ++b) {
+    const CalibrationProblem::Block& block = sensor->blocks()[b];
+    if (!block.prior || !block.active) continue;
+    const Eigen::MatrixXd a_b = a.middleRows(rows[b], block.size);
+    n += a_b.transpose() * a_b;
+    num_rows += block.size;
+  }
   if (num_rows != a.rows())
     return Status::Failed("variance components: " + std::to_string(a.rows() - num_rows) +
                           " measurement rows outside the robot's groups");
@@ -268,6 +282,14 @@ struct ComponentState {
   Session Noisy(const Session& session) const {
     return WithNoise(session, variance, sensor_estimated, sensor_sigma);
   }
+  // The smallest variance of source k: RobotNoise's plausible low ends, and
+  // kMinSensorSigmaMm for the sensor (its variance is relative to
+  // sensor_sigma).
+  double Floor(int k) const {
+    if (k != kSensor) return kFloors[k];
+    return std::pow(kMinSensorSigmaMm / sensor_sigma, 2);
+  }
+  bool AtFloor(int k) const { return free[k] && variance(k) <= Floor(k) * (1.0 + 1e-9); }
   void FoldSensor() {
     if (!sensor_estimated) return;
     sensor_sigma *= std::sqrt(variance(kSensor));
@@ -377,18 +399,20 @@ Status IterateComponents(const Session& session, const JointEstimatorOptions& op
       }
       if (!Separable(c->information, c->free, tolerance))
         return Status::Unobservable(
-            "the residuals cannot tell the sources of their noise apart (sensor, robot position, "
-            "robot rotation): declare the sensor's sigma or the robot's");
+            std::string("the residuals cannot tell the sources of their noise apart (") +
+            (c->free[kSensor] ? "sensor, " : "") +
+            "robot position, robot rotation): the poses need more orientations about more "
+            "axes, or declare the robot's noise");
     }
     const Eigen::Vector3d scoring = c->variance + ScoringStep(*step, c->free);
+    if (!step->score.allFinite() || !step->information.allFinite() || !scoring.allFinite())
+      return Status::NotConverged("variance components: a step is not finite");
     double change = 0.0;
     for (int k : FreeIndex(c->free)) {
-      const double next = std::max(kFloors[k], scoring(k));
+      const double next = std::max(c->Floor(k), scoring(k));
       change = std::max(change, std::abs(std::sqrt(next / c->variance(k)) - 1.0));
       c->variance(k) = next;
     }
-    if (!std::isfinite(change))
-      return Status::NotConverged("variance components: the estimate is not finite");
     if (change < components_options.tolerance) break;
     if (c->iterations >= components_options.max_iterations)
       return Status::NotConverged("variance components: not settled after " +
@@ -413,7 +437,7 @@ NoiseComponents Components(const ComponentState& c, const Session& session,
     const double unit = k == kSensor ? c.sensor_sigma * c.sensor_sigma : 1.0;
     component.variance = c.variance(k) * unit;
     component.separable = c.free[k];
-    component.at_floor = c.free[k] && c.variance(k) <= kFloors[k] * (1.0 + 1e-9);
+    component.at_floor = c.AtFloor(k);
     const auto at = std::find(index.begin(), index.end(), k);
     if (at != index.end() && covariance(at - index.begin(), at - index.begin()) > 0.0)
       component.variance_sigma =

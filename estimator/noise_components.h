@@ -25,7 +25,8 @@ struct NoiseComponent {
   double variance = 0.0;
   std::optional<double> variance_sigma;
   // False where it could not be told apart from another source and was held
-  // (at 0 for the robot's position, whose noise then counts as the sensor's).
+  // (the robot's position at its floor, RobotNoise::kMinSigmaMm, its noise
+  // then counted as the sensor's).
   bool separable = true;
   // Estimated at its floor (RobotNoise's smallest plausible value): the
   // residuals show none of it.
@@ -68,7 +69,8 @@ StatusOr<ComponentStep> VarianceComponentStep(CalibrationProblem* robot, Calibra
 // rather than declared: the session must not declare robot noise. With the
 // sensor's sigma declared it is held; without, it is estimated too. Where
 // the robot's position noise cannot be told from the sensor's (isotropic,
-// every locate at its own pose), it is held at 0 and the sensor's carries it.
+// every locate at its own pose), it is held at its floor and the sensor's
+// carries it.
 // The result is EstimateJoint's with the estimated noise declared, and says
 // so in notes.noise_components.
 StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(

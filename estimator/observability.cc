@@ -368,18 +368,28 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   const Eigen::VectorXd metric = problem.layout().TangentToMetric();
   Eigen::MatrixXd g_phys = g * metric.cwiseInverse().asDiagonal();
   const int num_measured = static_cast<int>(measured.rows());
-  const double reference =
-      num_measured > 0
-          ? Eigen::JacobiSVD<Eigen::MatrixXd>(g_phys.topRows(num_measured)).singularValues()(0)
-          : 1.0;
-  for (int i = num_measured; i < g_phys.rows(); ++i)
-    if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
   Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
   Eigen::MatrixXd v = Eigen::MatrixXd::Identity(n, n);
-  if (num_total > 0) {
+  auto decompose = [&] {
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(g_phys, Eigen::ComputeFullV);
     s.head(svd.singularValues().size()) = svd.singularValues();
     v = svd.matrixV();
+  };
+  // Without prior rows the reference is the largest singular value of the
+  // same decomposition: one SVD.
+  double reference = 1.0;
+  if (g_phys.rows() == num_measured) {
+    if (num_measured > 0) {
+      decompose();
+      reference = s(0);
+    }
+  } else {
+    if (num_measured > 0)
+      reference =
+          Eigen::JacobiSVD<Eigen::MatrixXd>(g_phys.topRows(num_measured)).singularValues()(0);
+    for (int i = num_measured; i < g_phys.rows(); ++i)
+      if (g_phys.row(i).norm() > 0.0) g_phys.row(i) *= reference / g_phys.row(i).norm();
+    if (num_total > 0) decompose();
   }
   while (obs.rank < n && s(obs.rank) > options.null_tolerance * reference) ++obs.rank;
   SetIndices(g, &obs);

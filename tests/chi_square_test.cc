@@ -71,6 +71,10 @@ TEST(ChiSquareTest, BinomialSurvivalByHand) {
   EXPECT_NEAR(BinomialSurvival(3, 12, 1e-3) / 2.18520e-7, 1.0, 1e-5);
   EXPECT_NEAR(BinomialSurvival(1, 100000, 1e-3), 1.0 - std::pow(1.0 - 1e-3, 100000), 1e-9);
   EXPECT_NEAR(BinomialSurvival(100, 100000, 1e-3), 0.5, 0.03);  // The mean.
+  // Far below the mean of a million tests: every term of the head
+  // underflows, and the tail is 1.
+  EXPECT_EQ(BinomialSurvival(1, 1000000, 1e-3), 1.0);
+  EXPECT_NEAR(BinomialSurvival(2, 3, 0.5) + BinomialSurvival(1, 3, 0.5) - 1.0, 0.375, 1e-15);
   EXPECT_EQ(BinomialSurvival(0, 10, 0.3), 1.0);
   EXPECT_EQ(BinomialSurvival(11, 10, 0.3), 0.0);
 }

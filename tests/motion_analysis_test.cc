@@ -101,8 +101,7 @@ TEST_F(MotionAnalysisTest, TwoArcsAboutDifferentAxesAtOnePosition) {
 // The hash-grid grouping must give exactly the groups of the plain scan
 // "join the first group whose first member is within the tolerance". Poses
 // are drawn in clumps a few tolerances wide, so that many pairs sit near the
-// tolerance and the grid's neighbour search matters (the first 32 groups are
-// found by the scan, the rest through the grid).
+// tolerance and the grid's neighbour search matters.
 TEST_F(MotionAnalysisTest, GroupingEqualsTheQuadraticScan) {
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> u(-1.0, 1.0);

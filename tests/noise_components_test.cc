@@ -153,6 +153,31 @@ TEST(NoiseComponentsTest, AFixedBeamUnitsPathNoiseIsFoundFromItsLatchedEdges) {
       position.Mean(), position.Sd(), rotation_at_zero, kSessions);
 }
 
+// A prior (sensor_height) is a row of known weight beside the sources: it
+// adds to the information of the unknowns and to no source's share. The
+// components of a session with one are those without it, to the prior's
+// small share of the redundancy (1 row of 72).
+TEST(NoiseComponentsTest, APriorIsARowOfKnownWeight) {
+  std::mt19937_64 rng(8);
+  const Scenario s = RandomScenario(&rng);
+  GeneralMotionOptions g;
+  g.poses = 24;
+  g.robot = RobotNoise{0.02, 0.005};
+  g.write_robot = false;
+  Session session = MakeGeneralSession(s, g, &rng);
+  NoiseComponents without, with;
+  ASSERT_TRUE(
+      EstimateJointWithNoiseComponents(session, JointEstimatorOptions(), {}, &without).ok());
+  session.priors.sensor_height = HeightPrior{s.base_from_sensor.translation.z(), 0.01};
+  const StatusOr<CalibrationResult> r =
+      EstimateJointWithNoiseComponents(session, JointEstimatorOptions(), {}, &with);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  for (int k = 0; k < 2; ++k)
+    EXPECT_NEAR(with.components[k].variance, without.components[k].variance,
+                0.2 * *without.components[k].variance_sigma)
+        << with.components[k].name;
+}
+
 TEST(NoiseComponentsTest, RefusesASessionThatDeclaresRobotNoise) {
   std::mt19937_64 rng(4);
   const Scenario s = RandomScenario(&rng);
