@@ -318,9 +318,10 @@ def parse_components(result):
         if m:
             found[key] = (float(m.group(1)), float(m.group(2)))
             continue
-        # A source the data put at 0: 'at 0 (... at most X deg at 2 sigma)'.
-        m = re.search(r"robot\." + key + r"[a-z_]*\s+at 0\b[^)]*?at most\s+" + NUMBER +
-                      r"\s*" + unit_name + r" at 2 sigma", text)
+        # A source the data put at its floor (the smallest plausible value,
+        # taken as 0): 'at its floor F (... at most X deg at 2 sigma)'.
+        m = re.search(r"robot\." + key + r"[a-z_]*\s+at (?:its floor \S+|0\b)[^)]*?at most\s+" +
+                      NUMBER + r"\s*" + unit_name + r" at 2 sigma", text)
         if m:
             found[key] = (0.0, -float(m.group(1)))  # negative: the 2-sigma bound, see below
     if len(found) != 2:
