@@ -14,7 +14,7 @@ namespace beamcal {
 JointEstimatorOptions::JointEstimatorOptions() {
   solver.minimizer_type = ceres::TRUST_REGION;
   solver.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  solver.linear_solver_type = ceres::DENSE_QR;
   solver.max_num_iterations = 100;
   solver.function_tolerance = 1e-12;
   solver.parameter_tolerance = 1e-12;

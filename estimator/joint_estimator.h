@@ -63,10 +63,9 @@ struct JointEstimatorOptions {
   std::optional<CalibrationParameters> initial;  // For kGiven.
   ObservabilityOptions observability;
   LinearInitializerOptions linear;
-  // Levenberg-Marquardt with dense normal Cholesky (for these few unknowns
-  // cheaper than dense QR, the same estimates to 1e-6 mm: docs/BENCHMARKS.md,
-  // issue 16); tolerances tight enough for 1e-6 mm recovery from noise-free
-  // data.
+  // Levenberg-Marquardt with dense QR (normal Cholesky past 30,000 residuals,
+  // SolveRewhitened: docs/BENCHMARKS.md, issue 16); tolerances tight enough
+  // for 1e-6 mm recovery from noise-free data.
   ceres::Solver::Options solver;
 
   JointEstimatorOptions();

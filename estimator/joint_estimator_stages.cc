@@ -373,6 +373,7 @@ StatusOr<CalibrationParameters> InitialEstimateFrom(const Session& session,
 // to first order and its covariance is the inverse information at C.
 constexpr double kRewhitenTolerance = 1e-6;
 constexpr int kMaxRewhitenRounds = 8;
+constexpr int kNormalEquationsResiduals = 30000;
 
 Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem* problem,
                        ceres::Solver::Summary* summary, JointEstimate* est) {
@@ -382,6 +383,17 @@ Status SolveRewhitened(const ceres::Solver::Options& options, CalibrationProblem
   if (problem->has_robot_shifts() && (solver.linear_solver_type == ceres::DENSE_QR ||
                                       solver.linear_solver_type == ceres::DENSE_NORMAL_CHOLESKY))
     solver.linear_solver_type = ceres::DENSE_SCHUR;
+  // Past kNormalEquationsResiduals rows a QR of the whole Jacobian (a copy
+  // of it, and twice the work) costs more than forming J^T J (unknowns x
+  // unknowns): on the sessions of 100,000 located TCPs compared the
+  // estimates agree to 17 digits. Small sessions keep DENSE_QR: the normal
+  // equations square the condition number, and a fixed-beam session started
+  // from its nominal cell failed to factor them and ended in a wrong minimum
+  // (FixedBeamClassicTest.JointStartsFromTheNominalCellWhereTheClassicMethodCannot
+  // under clang).
+  if (solver.linear_solver_type == ceres::DENSE_QR &&
+      problem->problem().NumResiduals() > kNormalEquationsResiduals)
+    solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   for (int round = 0;; ++round) {
     ceres::Solve(solver, &problem->problem(), summary);
     est->iterations += static_cast<int>(summary->iterations.size());

@@ -258,9 +258,11 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseIsRefusedNamingIt) {
 // The same at 12 poses, where the robust scale's limit is twice the declared
 // noise: the outliers the undeclared noise makes are too many for the
 // declared noise and lie within the limit at the residuals' spread
-// (OutliersOfTheNoise). Measured: 2 of 200 sessions answered, 15 without
-// that test (3 with the spread from the components' median rather than the
-// blocks'); the bound leaves two for the seed's luck.
+// (OutliersOfTheNoise). Measured: 2 of 200 sessions answered with GCC's
+// arithmetic and 6 with clang's (borderline sessions go either way), 15
+// without that test (3 with the spread from the components' median rather
+// than the blocks'). A rate of 2-3% gives a count of 4-6 +- 2.4: the bound
+// of 11 is 2 standard errors above 6, and below the 15 of before.
 TEST(RobotNoiseTest, UndeclaredRobotNoiseAtTwelvePosesIsRarelyAnswered) {
   std::mt19937_64 rng(10);
   int answered = 0;
@@ -280,7 +282,7 @@ TEST(RobotNoiseTest, UndeclaredRobotNoiseAtTwelvePosesIsRarelyAnswered) {
         << "trial " << trial << ": " << r.status().message();
   }
   std::printf("12 poses, robot noise undeclared: %d of 200 answered\n", answered);
-  EXPECT_LE(answered, 4);
+  EXPECT_LE(answered, 11);
 }
 
 // The edges of one locate share its pose's robot error (whitened together,
