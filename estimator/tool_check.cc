@@ -15,6 +15,7 @@
 #include "estimator/tool_check_advice.h"
 #include "estimator/tool_check_noise.h"
 #include "estimator/tool_check_state.h"
+#include "residuals/correlated_rows_cost.h"
 #include "residuals/point_error.h"
 #include "residuals/shifted_point_error.h"
 
@@ -101,18 +102,22 @@ class CheckProblem {
         continue;
       }
       // Members in mm (sigma 1): the stay's whitening carries all the noise.
-      std::vector<std::unique_ptr<ceres::CostFunction>> members;
-      for (int i = stay.begin; i < stay.begin + stay.count; ++i)
-        members.emplace_back(ShiftedPointError::Create(
+      // One block of all the stay's rows (CorrelatedGroup's W r).
+      const CheckPoint& first = points[stay.begin];
+      Group g{stay, first.tool, first.base_from_flange.RotationMatrix(), {}, nullptr};
+      std::vector<const ceres::CostFunction*> members;
+      for (int i = stay.begin; i < stay.begin + stay.count; ++i) {
+        g.members.emplace_back(ShiftedPointError::Create(
             points[i].base_from_flange, points[i].tcp_in_sensor, Eigen::Vector3d::Ones(),
             state.rotation, n, tool_x_index[points[i].tool], sensor_basis));
-      const CheckPoint& first = points[stay.begin];
-      groups_.push_back({stay, first.tool, first.base_from_flange.RotationMatrix(),
-                         std::make_unique<Eigen::MatrixXd>()});
+        members.push_back(g.members.back().get());
+      }
+      g.rows = std::make_unique<CorrelatedGroup>(members);
+      groups_.push_back(std::move(g));
       Whiten(&groups_.back());
+      const CorrelatedGroup& rows = *groups_.back().rows;
       data_blocks_.push_back(problem_->AddResidualBlock(
-          new WhitenedStayCost(std::move(members), groups_.back().weights.get()), nullptr,
-          params_of(first)));
+          new CorrelatedRowsCost(&rows, 0, rows.num_residuals()), nullptr, params_of(first)));
     }
     // The prior: S (x_free - x0_free); constant entries have zero columns
     // and are held by the manifold.
@@ -197,12 +202,14 @@ class CheckProblem {
   }
 
  private:
-  // One stay with robot noise and its weights (kept where its cost reads them).
+  // One stay with robot noise: its members and their whitening, which its
+  // cost reads.
   struct Group {
     Stay stay;
     int tool = 0;
     Eigen::Matrix3d flange_rotation;
-    std::unique_ptr<Eigen::MatrixXd> weights;
+    std::vector<std::unique_ptr<ceres::CostFunction>> members;
+    std::unique_ptr<CorrelatedGroup> rows;
   };
 
   // The stay's weights at the current tool offset (the estimate of the
@@ -214,9 +221,9 @@ class CheckProblem {
     const Eigen::Vector3d offset = Eigen::Vector3d(&x_[k]) + Shift(g->tool);
     const Eigen::MatrixXd w = StayWhitening(StayCovariance(
         sigma_, g->stay.robot, sensor_rotation_, g->flange_rotation, offset, g->stay.count));
-    const double change =
-        g->weights->size() == 0 ? 1.0 : (w - *g->weights).norm() / g->weights->norm();
-    *g->weights = w;
+    const Eigen::MatrixXd& before = g->rows->weights();
+    const double change = before.size() == 0 ? 1.0 : (w - before).norm() / before.norm();
+    g->rows->SetWeights(w);
     return change;
   }
 

@@ -6,12 +6,9 @@
 #define BEAMCAL_ESTIMATOR_TOOL_CHECK_NOISE_H_
 
 #include <Eigen/Core>
-#include <memory>
 #include <optional>
 #include <string>
-#include <vector>
 
-#include "ceres/cost_function.h"
 #include "core/session.h"
 
 namespace beamcal {
@@ -30,24 +27,6 @@ Eigen::MatrixXd StayCovariance(const Eigen::Vector3d& sigma_tcp, const RobotNois
 // and |W r|^2 = r^T Q^-1 r. Q must be positive definite (the sensor's share
 // makes it so).
 Eigen::MatrixXd StayWhitening(const Eigen::MatrixXd& covariance);
-
-// The residual block of one stay: its members' residuals (each a located
-// TCP's in mm, not whitened: ShiftedPointError with sigma 1) stacked and
-// multiplied by *weights (read at each evaluation, so the check can
-// re-whiten without rebuilding). The members share their parameter blocks
-// (one tool, one sensor basis). Owns the members.
-class WhitenedStayCost final : public ceres::CostFunction {
- public:
-  WhitenedStayCost(std::vector<std::unique_ptr<ceres::CostFunction>> members,
-                   const Eigen::MatrixXd* weights);
-
-  bool Evaluate(const double* const* parameters, double* residuals,
-                double** jacobians) const override;
-
- private:
-  std::vector<std::unique_ptr<ceres::CostFunction>> members_;
-  const Eigen::MatrixXd* weights_;
-};
 
 // A warning where a check's fit has residuals too large for the noise used
 // (p < 1e-3 for its chi-square with `dof`), else nullopt. It names the noise
