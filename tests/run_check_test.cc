@@ -150,8 +150,9 @@ TEST_F(RunCheckTest, ADriverThatExitsAtAnyRequestLosesNothingAndTheCheckResumes)
     EXPECT_NE(failed.err.find("request " + std::to_string(k + 1) + " ("), std::string::npos)
         << failed.err;
     // After hello: the run's message, saying what the log holds.
-    if (k > 0)
+    if (k > 0) {
       EXPECT_NE(failed.err.find("the check plan stopped after"), std::string::npos) << failed.err;
+    }
     EXPECT_FALSE(fs::exists(Path(report)));
     const std::vector<Observation> saved = Observations(log);
     ASSERT_LE(saved.size(), reference.size());
@@ -161,8 +162,9 @@ TEST_F(RunCheckTest, ADriverThatExitsAtAnyRequestLosesNothingAndTheCheckResumes)
     }
     const CommandOutput resumed = Check(log, Driver(cell), report);
     ASSERT_EQ(resumed.exit_code, 5) << resumed.err;
-    if (!saved.empty())
+    if (!saved.empty()) {
       EXPECT_NE(resumed.out.find("resuming the check plan"), std::string::npos) << resumed.out;
+    }
     const std::vector<Observation> done = Observations(log);
     ASSERT_EQ(done.size(), reference.size());
     for (size_t i = 0; i < done.size(); ++i) {

@@ -23,29 +23,15 @@
 #include "motions/check_plan.h"
 #include "sim/scenario.h"
 #include "sim/synthetic.h"
+#include "tests/check_util.h"
 
 namespace beamcal {
 namespace {
 
 constexpr double kSigma = 0.01;  // mm per located coordinate, calibration and check.
 
-struct Cell {
-  Scenario truth;
-  CalibrationResult calibration;
-};
-
-Cell Calibrate(std::mt19937_64* rng) {
-  Cell c;
-  c.truth = PaperScenario();
-  GeneralMotionOptions g;
-  g.sigma = Eigen::Vector3d::Constant(kSigma);
-  const Session session = MakeGeneralSession(c.truth, g, rng);
-  JointEstimatorOptions options;
-  options.loss = LossType::kNone;
-  StatusOr<CalibrationResult> r = EstimateJoint(session, options);
-  CHECK(r.ok()) << r.status().message();
-  c.calibration = *r;
-  return c;
+CalibratedCell Calibrate(std::mt19937_64* rng) {
+  return CalibratePaperCell(kSigma, RobotNoise(), rng);
 }
 
 // The check session: the plan's targets located on the true cell with the
@@ -85,7 +71,7 @@ TEST(ToolCheckAccuracyTest, NoChangeFlagsAtRateAlpha) {
   int tool_changed = 0, sensor_moved = 0, sensor_tested = 0;
   ToolCheckOptions options;
   for (int i = 0; i < trials; ++i) {
-    const Cell cell = Calibrate(&rng);
+    const CalibratedCell cell = Calibrate(&rng);
     const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(true));
     ASSERT_TRUE(plan.ok()) << plan.status().message();
     const StatusOr<ToolCheckReport> report =
@@ -117,7 +103,7 @@ TEST(ToolCheckAccuracyTest, PowerMatchesThePlansPrediction) {
     int detected = 0;
     double predicted = 0.0;
     for (int i = 0; i < trials; ++i) {
-      const Cell cell = Calibrate(&rng);
+      const CalibratedCell cell = Calibrate(&rng);
       // The shortest plan for the tool alone (one locate at sigma 0.01 mm).
       const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(false));
       ASSERT_TRUE(plan.ok()) << plan.status().message();
@@ -143,7 +129,7 @@ TEST(ToolCheckAccuracyTest, TwoOrientationsAttributeTheShift) {
   const int trials = 500;
   int right_tool = 0, right_sensor = 0;
   for (int i = 0; i < trials; ++i) {
-    const Cell cell = Calibrate(&rng);
+    const CalibratedCell cell = Calibrate(&rng);
     const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(true));
     ASSERT_TRUE(plan.ok()) << plan.status().message();
     const Eigen::Vector3d shift = 0.3 * RandomDirection(&rng);
@@ -177,7 +163,7 @@ TEST(ToolCheckAccuracyTest, ExactlyTwoOrientationsAttributeAllButTheAliasedDirec
   const int trials = 500;
   int right_tool = 0, right_sensor = 0, right_random_sensor = 0;
   for (int i = 0; i < trials; ++i) {
-    const Cell cell = Calibrate(&rng);
+    const CalibratedCell cell = Calibrate(&rng);
     const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(true));
     ASSERT_TRUE(plan.ok()) << plan.status().message();
     ASSERT_GE(plan->targets.size(), 2u);
@@ -218,7 +204,7 @@ TEST(ToolCheckAccuracyTest, UpdateThenCheckIsUnchangedAtTheExpectedRate) {
   int unchanged = 0;
   ToolCheckOptions options;
   for (int i = 0; i < trials; ++i) {
-    const Cell cell = Calibrate(&rng);
+    const CalibratedCell cell = Calibrate(&rng);
     const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, PlanOptions(true));
     ASSERT_TRUE(plan.ok());
     const Eigen::Vector3d shift = 0.3 * RandomDirection(&rng);

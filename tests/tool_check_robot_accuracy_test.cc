@@ -38,6 +38,7 @@
 #include "motions/check_plan.h"
 #include "sim/scenario.h"
 #include "sim/synthetic.h"
+#include "tests/check_util.h"
 
 namespace beamcal {
 namespace {
@@ -45,25 +46,7 @@ namespace {
 constexpr double kSigma = 0.01;  // mm per located coordinate, calibration and check.
 const RobotNoise kRobot{0.02, 0.005};
 
-struct Cell {
-  Scenario truth;
-  CalibrationResult calibration;
-};
-
-Cell Calibrate(std::mt19937_64* rng) {
-  Cell c;
-  c.truth = PaperScenario();
-  GeneralMotionOptions g;
-  g.sigma = Eigen::Vector3d::Constant(kSigma);
-  g.robot = kRobot;
-  const Session session = MakeGeneralSession(c.truth, g, rng);
-  JointEstimatorOptions options;
-  options.loss = LossType::kNone;
-  StatusOr<CalibrationResult> r = EstimateJoint(session, options);
-  CHECK(r.ok()) << r.status().message();
-  c.calibration = *r;
-  return c;
-}
+CalibratedCell Calibrate(std::mt19937_64* rng) { return CalibratePaperCell(kSigma, kRobot, rng); }
 
 // Each target located `repeats` times at one reached pose (ReachedPose, as
 // sim/synthetic.h's sessions), the commanded pose logged; robot declared.
@@ -96,7 +79,7 @@ TEST(ToolCheckRobotAccuracyTest, DeclaredRobotNoiseFlagsAtAlphaAndUndeclaredDoes
   int misfit = 0, undeclared_misfit = 0;  // Checks with the misfit warning.
   double nees = 0.0;
   for (int i = 0; i < trials; ++i) {
-    const Cell cell = Calibrate(&rng);
+    const CalibratedCell cell = Calibrate(&rng);
     const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, plan_options);
     ASSERT_TRUE(plan.ok()) << plan.status().message();
     Session check = CheckSession(cell.truth, plan->targets, 2, &rng);
@@ -163,7 +146,7 @@ TEST(ToolCheckRobotAccuracyTest, PowerWithRobotNoiseMatchesThePlansPrediction) {
     int detected = 0;
     double predicted = 0.0, exact_predicted = 0.0;
     for (int i = 0; i < trials; ++i) {
-      Cell cell = Calibrate(&rng);
+      CalibratedCell cell = Calibrate(&rng);
       const StatusOr<CheckPlan> plan = PlanCheck(cell.calibration, plan_options);
       const StatusOr<CheckPlan> exact = PlanCheck(cell.calibration, exact_options);
       ASSERT_TRUE(plan.ok() && exact.ok());

@@ -10,6 +10,7 @@
 #include "estimator/calibration_problem.h"
 #include "estimator/tool_check.h"
 #include "estimator/tool_check_noise.h"
+#include "tests/check_util.h"
 
 namespace beamcal {
 namespace {
@@ -70,27 +71,6 @@ TEST(ToolCheckRobotTest, StayOfTwoSharesTheRobotsError) {
   EXPECT_NEAR((w * same).squaredNorm(), (2.0 * r.cwiseAbs2()).cwiseQuotient(s2 + 2.0 * c).sum(),
               1e-9);
   EXPECT_NEAR((w * opposite).squaredNorm(), (2.0 * r.cwiseAbs2()).cwiseQuotient(s2).sum(), 1e-6);
-}
-
-// The sensor at the base origin, one tool t = (0, 0, 100) mm, diagonal
-// covariance (as tool_check_test's HandCalibration).
-CalibrationResult HandCalibration(double sigma_r, double sigma_p, double sigma_t) {
-  CalibrationResult c;
-  c.method = "joint";
-  c.base_from_sensor = Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero());
-  ToolResult tool;
-  tool.name = "torch";
-  tool.offset = Eigen::Vector3d(0, 0, 100);
-  c.tools.push_back(tool);
-  c.covariance_labels = {"rot_x", "rot_y",   "rot_z",   "p_x",    "p_y",
-                         "p_z",   "torch.x", "torch.y", "torch.z"};
-  Eigen::VectorXd variance(9);
-  variance << Eigen::Vector3d::Constant(sigma_r * sigma_r),
-      Eigen::Vector3d::Constant(sigma_p * sigma_p), Eigen::Vector3d::Constant(sigma_t * sigma_t);
-  c.covariance = variance.asDiagonal();
-  c.determined.assign(9, true);
-  c.rank = 9;
-  return c;
 }
 
 // `count` locates of u at the flange upright 60 mm below the sensor origin.

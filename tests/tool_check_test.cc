@@ -12,30 +12,10 @@
 #include "motions/check_plan.h"
 #include "sim/scenario.h"
 #include "sim/synthetic.h"
+#include "tests/check_util.h"
 
 namespace beamcal {
 namespace {
-
-// The sensor at the base origin, one tool t = (0, 0, 100) mm; diagonal
-// covariance: rotation sigma_r (rad), position sigma_p, tool sigma_t (mm).
-CalibrationResult HandCalibration(double sigma_r, double sigma_p, double sigma_t) {
-  CalibrationResult c;
-  c.method = "joint";
-  c.base_from_sensor = Pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero());
-  ToolResult tool;
-  tool.name = "torch";
-  tool.offset = Eigen::Vector3d(0, 0, 100);
-  c.tools.push_back(tool);
-  c.covariance_labels = {"rot_x", "rot_y",   "rot_z",   "p_x",    "p_y",
-                         "p_z",   "torch.x", "torch.y", "torch.z"};
-  Eigen::VectorXd variance(9);
-  variance << Eigen::Vector3d::Constant(sigma_r * sigma_r),
-      Eigen::Vector3d::Constant(sigma_p * sigma_p), Eigen::Vector3d::Constant(sigma_t * sigma_t);
-  c.covariance = variance.asDiagonal();
-  c.determined.assign(9, true);
-  c.rank = 9;
-  return c;
-}
 
 Session OneLocate(const Eigen::Vector3d& tcp_in_sensor, double sigma) {
   Session s;
