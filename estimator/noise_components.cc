@@ -274,6 +274,8 @@ struct ComponentState {
   std::array<bool, 3> free = {false, true, true};
   bool sensor_estimated = false;
   double sensor_sigma = 0.0;  // mm, where estimated.
+  // Which measurements the session's observations contribute.
+  bool any_points = false, any_edges = false;
   ProblemOptions problem;
   CalibrationParameters x;
   Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
@@ -306,14 +308,14 @@ struct ComponentState {
 StatusOr<ComponentState> StartComponents(const Session& session,
                                          const JointEstimatorOptions& options) {
   constexpr double kStartRobot = 3.0;
-  const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
-  const bool any_points = std::count(uses_edges.begin(), uses_edges.end(), false) > 0;
-  const bool any_edges = std::count(uses_edges.begin(), uses_edges.end(), true) > 0;
   const std::optional<Eigen::Vector3d> sigma_tcp = session.sensor.TcpSigma();
   const std::optional<double> sigma_edge = session.sensor.sigma_edge;
   ComponentState c;
-  c.sensor_estimated = !(any_points && sigma_tcp) && !(any_edges && sigma_edge);
-  if (!c.sensor_estimated && ((any_points && !sigma_tcp) || (any_edges && !sigma_edge)))
+  const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
+  c.any_points = std::count(uses_edges.begin(), uses_edges.end(), false) > 0;
+  c.any_edges = std::count(uses_edges.begin(), uses_edges.end(), true) > 0;
+  c.sensor_estimated = !(c.any_points && sigma_tcp) && !(c.any_edges && sigma_edge);
+  if (!c.sensor_estimated && ((c.any_points && !sigma_tcp) || (c.any_edges && !sigma_edge)))
     return Status::InvalidInput(
         "sensor: the session declares the noise of some of its measurements (sigma_tcp or "
         "sigma_edge) but not of the others; one sensor component is estimated, or none");
@@ -326,7 +328,7 @@ StatusOr<ComponentState> StartComponents(const Session& session,
   } else {
     // The rotation's as much at a lever of kLeverArmMm, more on a longer
     // tool.
-    total = kStartRobot * (any_points ? sigma_tcp->mean() : *sigma_edge);
+    total = kStartRobot * (c.any_points ? sigma_tcp->mean() : *sigma_edge);
     first_session.robot = RobotNoise{total, total / kLeverArmMm * kRadToDeg};
   }
   JointEstimate first;
@@ -337,7 +339,7 @@ StatusOr<ComponentState> StartComponents(const Session& session,
   for (const Eigen::Vector3d& t : first.parameters.tcp_in_flange) lever = std::max(lever, t.norm());
   if (c.sensor_estimated)
     total = std::sqrt(first.variance_factor) *
-            (any_points ? first.sigma_tcp.mean() : first.sigma_edge) / std::sqrt(3.0);
+            (c.any_points ? first.sigma_tcp.mean() : first.sigma_edge) / std::sqrt(3.0);
   c.variance = Eigen::Vector3d(1.0, std::max(kFloorP2, total * total),
                                std::max(kFloorRot2, total * total / (lever * lever)));
   c.free[kSensor] = c.sensor_estimated;
@@ -425,8 +427,7 @@ Status IterateComponents(const Session& session, const JointEstimatorOptions& op
 
 // The sources as found, with the standard errors of the free ones'
 // variances (the inverse information).
-NoiseComponents Components(const ComponentState& c, const Session& session,
-                           const JointEstimatorOptions& options) {
+NoiseComponents Components(const ComponentState& c) {
   NoiseComponents found;
   const std::vector<int> index = FreeIndex(c.free);
   const Eigen::MatrixXd covariance = ScaledInverse(FreeBlock(c.information, index));
@@ -445,13 +446,9 @@ NoiseComponents Components(const ComponentState& c, const Session& session,
     found.components.push_back(component);
   }
   found.robot = AsRobotNoise(c.variance);
-  if (c.sensor_estimated) {
-    const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
-    if (std::count(uses_edges.begin(), uses_edges.end(), false) > 0)
-      found.sigma_tcp = Eigen::Vector3d::Constant(c.sensor_sigma);
-    if (std::count(uses_edges.begin(), uses_edges.end(), true) > 0)
-      found.sigma_edge = c.sensor_sigma;
-  }
+  if (c.sensor_estimated && c.any_points)
+    found.sigma_tcp = Eigen::Vector3d::Constant(c.sensor_sigma);
+  if (c.sensor_estimated && c.any_edges) found.sigma_edge = c.sensor_sigma;
   found.iterations = c.iterations;
   return found;
 }
@@ -476,7 +473,7 @@ StatusOr<CalibrationResult> EstimateJointWithNoiseComponents(
   final_options.initial = state->x;
   StatusOr<CalibrationResult> result = EstimateJoint(state->Noisy(session), final_options);
   if (!result.ok()) return result.status();
-  NoiseComponents found = Components(*state, session, options);
+  NoiseComponents found = Components(*state);
   result->notes.emplace_back("noise_components", Describe(found));
   if (components) *components = std::move(found);
   return result;

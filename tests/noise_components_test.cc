@@ -148,7 +148,7 @@ TEST(NoiseComponentsTest, AFixedBeamUnitsPathNoiseIsFoundFromItsLatchedEdges) {
   }
   EXPECT_NEAR(position.Mean(), 0.02 * 0.02, 4.0 * position.Sd() / std::sqrt(kSessions));
   std::printf(
-      "fixed-beam path noise: mean sigma_p^2 %.3g (truth 4e-4, sd %.2g); rotation at 0 "
+      "fixed-beam path noise: mean sigma_p^2 %.3g (truth 4e-4, sd %.2g); rotation at its floor "
       "in %d of %d\n",
       position.Mean(), position.Sd(), rotation_at_zero, kSessions);
 }
