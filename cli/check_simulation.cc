@@ -57,22 +57,6 @@ struct PlannedCheck {
   CheckPlanOptions options;
 };
 
-// --robot-mm and --robot-deg: 0, or a plausible repeatability.
-StatusOr<RobotNoise> RobotFromFlags() {
-  const RobotNoise robot{FLAGS_robot_mm, FLAGS_robot_deg};
-  const bool mm_ok = robot.sigma_p == 0.0 || (robot.sigma_p >= RobotNoise::kMinSigmaMm &&
-                                              robot.sigma_p <= RobotNoise::kMaxSigmaMm);
-  const bool deg_ok =
-      robot.sigma_rot_deg == 0.0 || (robot.sigma_rot_deg >= RobotNoise::kMinSigmaDeg &&
-                                     robot.sigma_rot_deg <= RobotNoise::kMaxSigmaDeg);
-  if (!mm_ok || !deg_ok)
-    return Status::InvalidInput(
-        std::string(mm_ok ? "--robot-deg" : "--robot-mm") + ": not 0 or in [" +
-        FormatNumber("%g", mm_ok ? RobotNoise::kMinSigmaDeg : RobotNoise::kMinSigmaMm) + ", " +
-        FormatNumber("%g", mm_ok ? RobotNoise::kMaxSigmaDeg : RobotNoise::kMaxSigmaMm) + "]");
-  return robot;
-}
-
 StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   if (FLAGS_calibration.empty())
     return Status::InvalidInput("--plan=check needs --calibration=RESULT.json");
@@ -90,7 +74,7 @@ StatusOr<PlannedCheck> PlanFromFlags(std::mt19937_64* rng) {
   p.options.tool = FLAGS_tool;
   p.options.alpha = FLAGS_alpha;
   p.options.sigma_tcp = CheckPlanSigma(p.scenario.sensor, FLAGS_two_way);
-  StatusOr<RobotNoise> robot = RobotFromFlags();
+  StatusOr<RobotNoise> robot = RobotNoiseFromFlags();
   if (!robot.ok()) return robot.status();
   if (!robot->IsZero()) p.options.robot = *robot;
   BEAMCAL_RETURN_IF_ERROR(p.options.Check());

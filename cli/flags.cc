@@ -113,6 +113,20 @@ Status InRange(const char* flag, double v, double min, double max, const char* u
                               FormatNumber("%g", max) + "] " + unit);
 }
 
+StatusOr<RobotNoise> RobotNoiseFromFlags() {
+  const auto check = [](const char* flag, double v, double min, double max, const char* unit) {
+    if (v == 0.0 || (v >= min && v <= max)) return Status::Ok();
+    return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) +
+                                " is not 0 or in [" + FormatNumber("%g", min) + ", " +
+                                FormatNumber("%g", max) + "] " + unit);
+  };
+  BEAMCAL_RETURN_IF_ERROR(
+      check("--robot-mm", FLAGS_robot_mm, RobotNoise::kMinSigmaMm, RobotNoise::kMaxSigmaMm, "mm"));
+  BEAMCAL_RETURN_IF_ERROR(check("--robot-deg", FLAGS_robot_deg, RobotNoise::kMinSigmaDeg,
+                                RobotNoise::kMaxSigmaDeg, "deg"));
+  return RobotNoise{FLAGS_robot_mm, FLAGS_robot_deg};
+}
+
 Status CheckPassSpeed() {
   return InRange("--speed-mm-s", FLAGS_speed_mm_s, 0.0, 2000.0, "mm/s", true);
 }

@@ -5,6 +5,7 @@
 #include <initializer_list>
 #include <string>
 
+#include "core/session.h"
 #include "core/status.h"
 #include "gflags/gflags.h"
 
@@ -66,6 +67,10 @@ Status InRange(const char* flag, double v, double min, double max, const char* u
                bool open_min = false);
 
 // --speed-mm-s, the pass speed of a fixed-beam unit: (0, 2000] mm/s.
+// --robot-mm and --robot-deg: each 0 or what a session may declare
+// (RobotNoise's plausible limits), exit 2 naming the flag otherwise.
+StatusOr<RobotNoise> RobotNoiseFromFlags();
+
 Status CheckPassSpeed();
 
 }  // namespace beamcal::cli

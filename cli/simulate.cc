@@ -44,18 +44,10 @@ StatusOr<SimulationOptions> SimulationOptionsFromFlags() {
     return Status::InvalidInput("--beam-width: in [0, 10] mm");
   o.beam_width = FLAGS_beam_width;
   // What a session may declare (the reader's limits, core/session.h).
-  const auto robot = [](const char* flag, double v, double min, double max, const char* unit) {
-    if (v == 0.0 || (v >= min && v <= max)) return Status::Ok();
-    return Status::InvalidInput(std::string(flag) + ": " + FormatNumber("%g", v) +
-                                " is not 0 or in [" + FormatNumber("%g", min) + ", " +
-                                FormatNumber("%g", max) + "] " + unit);
-  };
-  BEAMCAL_RETURN_IF_ERROR(
-      robot("--robot-mm", FLAGS_robot_mm, RobotNoise::kMinSigmaMm, RobotNoise::kMaxSigmaMm, "mm"));
-  BEAMCAL_RETURN_IF_ERROR(robot("--robot-deg", FLAGS_robot_deg, RobotNoise::kMinSigmaDeg,
-                                RobotNoise::kMaxSigmaDeg, "deg"));
-  o.cell.robot_repeatability_mm = FLAGS_robot_mm;
-  o.cell.robot_repeatability_deg = FLAGS_robot_deg;
+  StatusOr<RobotNoise> robot = RobotNoiseFromFlags();
+  if (!robot.ok()) return robot.status();
+  o.cell.robot_repeatability_mm = robot->sigma_p;
+  o.cell.robot_repeatability_deg = robot->sigma_rot_deg;
   BEAMCAL_RETURN_IF_ERROR(o.Check());
   return o;
 }
