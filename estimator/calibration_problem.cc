@@ -11,6 +11,7 @@
 #include "glog/logging.h"
 #include "residuals/correlated_rows_cost.h"
 #include "residuals/edge_error.h"
+#include "residuals/edge_group_cost.h"
 #include "residuals/latched_edge_error.h"
 #include "residuals/point_error.h"
 #include "residuals/prior_error.h"
@@ -128,6 +129,7 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
         session.tools[k].offset ? *session.tools[k].offset : initial.tcp_in_flange[k];
   loss_ = std::make_unique<ceres::LossFunctionWrapper>(MakeLoss(options.loss, options.loss_scale),
                                                        ceres::TAKE_OWNERSHIP);
+  group_loss_ = options.loss != LossType::kNone ? loss_.get() : nullptr;
 
   const std::vector<bool> uses_edges = UsesEdges(session, options.measurements);
   const double half_width = 0.5 * session.sensor.beam_width;
@@ -205,15 +207,17 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
         continue;
       }
       if (with_lag) {
-        add(b,
-            BeamEdgeLagError::Create(rf, pf, edge.axes, beam, half_width, edge.scan, edge.blocked,
-                                     options.sigma_edge),
-            {rotation_, position_, offsets_[k].data(), &radii_[k], &edge_lag_});
+        auto* cost = new BeamEdgeLagError(rf, pf, edge.axes, beam, half_width, edge.scan,
+                                          edge.blocked, options.sigma_edge);
+        b.lag_edge = cost;
+        add(b, cost, {rotation_, position_, offsets_[k].data(), &radii_[k], &edge_lag_});
+        b.lag_edge = nullptr;
       } else {
-        add(b,
-            BeamEdgeError::Create(rf, pf, edge.axes, beam, half_width, edge.scan,
-                                  options.sigma_edge),
-            {rotation_, position_, offsets_[k].data(), &radii_[k]});
+        auto* cost =
+            new BeamEdgeError(rf, pf, edge.axes, beam, half_width, edge.scan, options.sigma_edge);
+        b.plain_edge = cost;
+        add(b, cost, {rotation_, position_, offsets_[k].data(), &radii_[k]});
+        b.plain_edge = nullptr;
       }
       if (with_robot) join_stay(robot, pf);
     }
@@ -478,6 +482,8 @@ void CalibrationProblem::Build() {
   problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_ = std::make_unique<ceres::Problem>(problem_options);
   tangent_prior_.reset();
+  group_costs_.clear();
+  group_losses_.clear();
 
   // The sensor pose blocks exist even without residuals, so that the layout
   // of estimated_blocks() never changes.
@@ -491,12 +497,22 @@ void CalibrationProblem::Build() {
   const size_t num_tools = tool_names_.size();
   std::vector<bool> tool_used(num_tools, false), tool_has_edges(num_tools, false);
   std::vector<bool> observation_used;
-  for (Block& b : blocks_) {
-    b.id = nullptr;
-    if (!b.active) continue;
-    b.id = problem_->AddResidualBlock(b.cost, b.prior ? nullptr : loss_.get(), b.parameters.data(),
-                                      b.num_parameters);
-    if (b.prior) continue;
+  for (size_t i = 0, end = 0; i < blocks_.size(); ++i) {
+    Block& b = blocks_[i];
+    if (i >= end && b.edge >= 0) {
+      // The run of edges of one observation from here, which joins one block.
+      for (end = i + 1; end < blocks_.size() && blocks_[end].observation == b.observation &&
+                        blocks_[end].edge >= 0 && !blocks_[end].prior;)
+        ++end;
+      if (!AddEdgeGroup(i, end)) end = i;
+    }
+    if (i >= end) {
+      b.id = nullptr;
+      if (!b.active) continue;
+      b.id = problem_->AddResidualBlock(b.cost, b.prior ? nullptr : loss_.get(),
+                                        b.parameters.data(), b.num_parameters);
+    }
+    if (!b.active || b.prior) continue;
     if (b.observation >= static_cast<int>(observation_used.size()))
       observation_used.resize(b.observation + 1, false);
     observation_used[b.observation] = true;
@@ -554,8 +570,40 @@ void CalibrationProblem::Build() {
       scalar(&latency_ms_, estimate_latency_ && latency_mm_per_ms_ > 0.0, "latency_ms");
 }
 
+bool CalibrationProblem::AddEdgeGroup(size_t begin, size_t end) {
+  std::vector<const BeamEdgeError*> plain;
+  std::vector<const BeamEdgeLagError*> lag;
+  std::vector<Block*> members;
+  for (size_t i = begin; i < end; ++i) {
+    Block& b = blocks_[i];
+    // A cost of its own: an edge wrapped by a robot group, or latched.
+    if (b.cost != (b.plain_edge ? static_cast<const ceres::CostFunction*>(b.plain_edge)
+                                : static_cast<const ceres::CostFunction*>(b.lag_edge)) ||
+        !b.cost)
+      return false;
+    if (!b.active) continue;
+    members.push_back(&b);
+    if (b.plain_edge) plain.push_back(b.plain_edge);
+    if (b.lag_edge) lag.push_back(b.lag_edge);
+  }
+  // One edge is its own block; mixed kinds do not occur (one lag choice per
+  // problem) and are left to the edges' blocks.
+  if (members.size() < 2 || (!plain.empty() && !lag.empty())) return false;
+  for (size_t i = begin; i < end; ++i) blocks_[i].id = nullptr;
+  auto group = plain.empty() ? std::make_unique<EdgeGroupCost>(lag, &group_loss_)
+                             : std::make_unique<EdgeGroupCost>(std::move(plain), &group_loss_);
+  group_losses_.push_back(std::make_unique<GroupLoss>(group.get()));
+  const Block& first = *members[0];
+  const ceres::ResidualBlockId id = problem_->AddResidualBlock(
+      group.get(), group_losses_.back().get(), first.parameters.data(), first.num_parameters);
+  group_costs_.push_back(std::move(group));
+  for (Block* b : members) b->id = id;
+  return true;
+}
+
 void CalibrationProblem::SetLoss(LossType type, double scale) {
   loss_->Reset(MakeLoss(type, scale), ceres::TAKE_OWNERSHIP);
+  group_loss_ = type != LossType::kNone ? loss_.get() : nullptr;
 }
 
 void CalibrationProblem::SetOutliers(const std::vector<bool>& drop_point,
@@ -642,8 +690,10 @@ StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   ceres::Problem::EvaluateOptions options;
   options.apply_loss_function = false;
   options.parameter_blocks = estimated_blocks_;
+  // The edges of one EdgeGroupCost share its id (in a row).
   for (const Block& b : blocks_)
-    if (b.active) options.residual_blocks.push_back(b.id);
+    if (b.active && (options.residual_blocks.empty() || options.residual_blocks.back() != b.id))
+      options.residual_blocks.push_back(b.id);
   for (const RobotGroup& group : robot_groups_) {
     if (!shifts || !group.shift) continue;
     options.parameter_blocks.push_back(group.shift->u);
@@ -653,7 +703,12 @@ StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   double cost = 0.0;
   // Ceres' Evaluate fails on a non-finite residual or Jacobian entry and then
   // leaves the matrix empty.
-  if (!problem_->Evaluate(options, &cost, nullptr, nullptr, &jacobian) || !std::isfinite(cost))
+  // The edge groups apply their loss themselves.
+  const ceres::LossFunction* loss = group_loss_;
+  group_loss_ = nullptr;
+  const bool evaluated = problem_->Evaluate(options, &cost, nullptr, nullptr, &jacobian);
+  group_loss_ = loss;
+  if (!evaluated || !std::isfinite(cost))
     return Status::NotConverged(
         "the residuals or their derivatives are not finite at this estimate "
         "(the data overflow the arithmetic)");

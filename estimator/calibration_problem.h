@@ -18,6 +18,7 @@
 #include "core/session.h"
 #include "core/status.h"
 #include "residuals/correlated_rows_cost.h"
+#include "residuals/edge_error.h"
 #include "residuals/robot_shift.h"
 
 namespace beamcal {
@@ -159,6 +160,11 @@ class CalibrationProblem {
     // shift's u where the block has one).
     std::array<double*, 6> parameters{};
     int num_parameters = 0;
+    // The edge's own cost where it is one (not a latched edge, no robot
+    // group): blocks of one observation with these join one residual block
+    // in a plain least-squares solve (EdgeGroupCost). Owned by the problem.
+    const BeamEdgeError* plain_edge = nullptr;
+    const BeamEdgeLagError* lag_edge = nullptr;
   };
 
   CalibrationProblem(const Session& session, const CalibrationParameters& initial,
@@ -284,7 +290,13 @@ class CalibrationProblem {
 
  private:
   // A new ceres::Problem of the active blocks, and the layout they estimate.
+  // The active edges of one observation are one EdgeGroupCost: the same
+  // residuals and Jacobian rows, in the same order, the loss still per edge,
+  // with Ceres' per-block work once per observation.
   void Build();
+  // Adds blocks_[begin, end) (active ones) to problem_ as one EdgeGroupCost
+  // where they are edges of one observation that can share it; else false.
+  bool AddEdgeGroup(size_t begin, size_t end);
   // Sets the whitening of `group` (or the robot shift's L) at the current
   // values; returns its change relative to its norm.
   double WhitenGroup(const RobotGroup& group);
@@ -302,6 +314,13 @@ class CalibrationProblem {
   const bool estimate_latency_;
   std::vector<std::unique_ptr<ceres::CostFunction>> costs_;
   std::unique_ptr<ceres::LossFunctionWrapper> loss_;
+  // The loss the EdgeGroupCosts apply per edge: loss_ where it holds a
+  // robust loss, else (and while EvaluateJacobian evaluates without the
+  // loss) nullptr.
+  const ceres::LossFunction* group_loss_ = nullptr;
+  // The EdgeGroupCosts of the current problem_ and their GroupLosses.
+  std::vector<std::unique_ptr<ceres::CostFunction>> group_costs_;
+  std::vector<std::unique_ptr<ceres::LossFunction>> group_losses_;
   std::unique_ptr<ceres::CostFunction> tangent_prior_;
   ceres::EigenQuaternionManifold quaternion_manifold_;
   std::unique_ptr<ceres::Problem> problem_;

@@ -125,6 +125,20 @@ class BeamEdgeError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1> {
   bool Evaluate(const double* const* parameters, double* residuals,
                 double** jacobians) const override;
 
+  // The residual at the TCP in {S}, c_S = R^T y, and its derivatives by c_S
+  // (dr/dc_S) and by the ball radius: Evaluate's work after the rotation,
+  // which EdgeGroupCost shares between the edges of one flange pose.
+  double ResidualAt(const Eigen::Vector3d& tcp_in_sensor, double radius,
+                    Eigen::RowVector3d* d_sensor, double* d_radius) const;
+  // y = R_F t + p_F - p, the TCP relative to the sensor in {B}.
+  Eigen::Vector3d TcpFromSensorInBase(const double* sensor_position,
+                                      const double* tcp_in_flange) const {
+    return flange_rotation_ * Eigen::Map<const Eigen::Vector3d>(tcp_in_flange) + flange_position_ -
+           Eigen::Map<const Eigen::Vector3d>(sensor_position);
+  }
+  const Eigen::Matrix3d& flange_rotation() const { return flange_rotation_; }
+  const Eigen::Vector3d& flange_position() const { return flange_position_; }
+
   // The analytic cost function, and the autodiff one (the reference).
   static ceres::CostFunction* Create(const Eigen::Quaterniond& flange_rotation,
                                      const Eigen::Vector3d& flange_position, const SensorAxes& axes,
@@ -214,6 +228,10 @@ class BeamEdgeLagError final : public ceres::SizedCostFunction<1, 4, 3, 3, 1, 1>
                                              const SensorAxes& axes, const BeamLine& beam,
                                              double half_width, ScanAxis scan, bool blocked,
                                              double sigma_edge);
+
+  // The edge without the lag, and d residual / d lag.
+  const BeamEdgeError& edge() const { return edge_; }
+  double lag_rate() const { return lag_rate_; }
 
   EIGEN_MAKE_ALIGNED_OPERATOR_NEW
 

@@ -85,26 +85,21 @@ ceres::CostFunction* BeamEdgeError::CreateAutoDiff(const Eigen::Quaterniond& fla
                                                              beam, half_width, scan, sigma_edge)));
 }
 
-bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
-                             double** jacobians) const {
-  const ConjugateRotation rotation(parameters[0]);
-  const Eigen::Map<const Eigen::Vector3d> sensor_position(parameters[1]);
-  const Eigen::Map<const Eigen::Vector3d> tcp_in_flange(parameters[2]);
-  const Eigen::Vector3d y = flange_rotation_ * tcp_in_flange + flange_position_ - sensor_position;
-  const Eigen::Vector3d v =
-      offset_from_line_ * (rotation.matrix() * y - axes_position_) - line_offset_;
+double BeamEdgeError::ResidualAt(const Eigen::Vector3d& tcp_in_sensor, double radius,
+                                 Eigen::RowVector3d* d_sensor, double* d_radius) const {
+  const Eigen::Vector3d v = offset_from_line_ * (tcp_in_sensor - axes_position_) - line_offset_;
   const double distance = v.norm();
-  const double edge_radius = parameters[3][0] + half_width_;
+  const double edge_radius = radius + half_width_;
   // d|v|/dv, taken as 0 on the beam line, where |v| has no derivative (the
   // autodiff reference gives NaN there).
   const Eigen::RowVector3d unit =
       distance > 0.0 ? Eigen::RowVector3d(v.transpose() / distance) : Eigen::RowVector3d::Zero();
   Eigen::RowVector3d d_v;  // dr/dv.
-  double d_radius;         // dr/d(r + w/2).
+  double residual;
   if (!has_scan_) {
-    residuals[0] = (distance - edge_radius) * inverse_sigma_;
+    residual = (distance - edge_radius) * inverse_sigma_;
     d_v = inverse_sigma_ * unit;
-    d_radius = -inverse_sigma_;
+    *d_radius = -inverse_sigma_;
   } else {
     const Eigen::Vector3d& w = scan_offset_rate_;
     const double b = v.dot(w);
@@ -112,33 +107,43 @@ bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
     const double discriminant = b * b - w.squaredNorm() * c;
     const double gain = distance > 0.0 ? std::abs(b) / distance : 0.0;
     if (gain < kMinScanGain) {
-      residuals[0] = (distance - edge_radius) * inverse_sigma_ / kMinScanGain;
+      residual = (distance - edge_radius) * inverse_sigma_ / kMinScanGain;
       d_v = inverse_sigma_ / kMinScanGain * unit;
-      d_radius = -inverse_sigma_ / kMinScanGain;
+      *d_radius = -inverse_sigma_ / kMinScanGain;
     } else if (discriminant <= 0.0) {
       // r = (|v| - R) |v| / (sigma |b|).
-      residuals[0] = (distance - edge_radius) * inverse_sigma_ / gain;
+      residual = (distance - edge_radius) * inverse_sigma_ / gain;
       const double sign = b > 0.0 ? 1.0 : -1.0;
       d_v = inverse_sigma_ / std::abs(b) *
             ((2.0 * distance - edge_radius) * unit -
              (distance - edge_radius) * distance * sign / std::abs(b) * w.transpose());
-      d_radius = -inverse_sigma_ / gain;
+      *d_radius = -inverse_sigma_ / gain;
     } else {
       // r = c / (sigma (|b| + sqrt(D))).
       const double sign = b > 0.0 ? 1.0 : -1.0;
       const double root = std::sqrt(discriminant);
       const double den = std::abs(b) + root;
       const double shift = -c / (b + sign * root);
-      residuals[0] = -sign * shift * inverse_sigma_;
+      residual = -sign * shift * inverse_sigma_;
       const Eigen::RowVector3d d_den_v =
           sign * w.transpose() + (b * w.transpose() - w.squaredNorm() * v.transpose()) / root;
       d_v = inverse_sigma_ * (2.0 * den * v.transpose() - c * d_den_v) / (den * den);
       const double d_den_radius = w.squaredNorm() * edge_radius / root;
-      d_radius = inverse_sigma_ * (-2.0 * edge_radius * den - c * d_den_radius) / (den * den);
+      *d_radius = inverse_sigma_ * (-2.0 * edge_radius * den - c * d_den_radius) / (den * den);
     }
   }
+  *d_sensor = d_v * offset_from_line_;
+  return residual;
+}
+
+bool BeamEdgeError::Evaluate(const double* const* parameters, double* residuals,
+                             double** jacobians) const {
+  const ConjugateRotation rotation(parameters[0]);
+  const Eigen::Vector3d y = TcpFromSensorInBase(parameters[1], parameters[2]);
+  Eigen::RowVector3d d_sensor;  // dr/dc_S.
+  double d_radius;              // dr/d(r + w/2).
+  residuals[0] = ResidualAt(rotation.matrix() * y, parameters[3][0], &d_sensor, &d_radius);
   if (!jacobians) return true;
-  const Eigen::RowVector3d d_sensor = d_v * offset_from_line_;  // dr/dc_S.
   if (jacobians[0]) Eigen::Map<Eigen::RowVector4d>{jacobians[0]} = d_sensor * rotation.Jacobian(y);
   if (jacobians[1]) Eigen::Map<Eigen::RowVector3d>{jacobians[1]} = -d_sensor * rotation.matrix();
   if (jacobians[2])
