@@ -25,6 +25,18 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const CalibrationParameters& parameters,
                                                       const ProblemOptions& options,
                                                       const std::vector<int>& outliers);
+// The same from `problem`, a problem of `session` with those measurements
+// at `parameters` (any drops, loss or gauge prior), its BlockResiduals() and
+// BlockErrorsMm() given: without robot noise every block's residual is the
+// plain problem's (the same cost functions at the same values), so no
+// problem is built again. With robot noise, the first form (the plain
+// problem whitens every block of a group together).
+std::vector<ObservationResidual> ObservationResiduals(const Session& session,
+                                                      const CalibrationParameters& parameters,
+                                                      const CalibrationProblem& problem,
+                                                      const std::vector<Eigen::VectorXd>& residuals,
+                                                      const std::vector<Eigen::VectorXd>& errors,
+                                                      const std::vector<int>& outliers);
 
 // Whether the session gives the noise of every measurement kind `options`
 // selects (sigma_tcp for located TCPs, sigma_edge for edges).

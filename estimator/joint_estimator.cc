@@ -93,7 +93,11 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
 }
 
 ResidualSummary SummarizeResiduals(const CalibrationProblem& problem) {
-  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
+  return SummarizeResiduals(problem, problem.BlockErrorsMm());
+}
+
+ResidualSummary SummarizeResiduals(const CalibrationProblem& problem,
+                                   const std::vector<Eigen::VectorXd>& errors) {
   ResidualSummary summary;
   double sum_sq_mm = 0.0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {

@@ -710,14 +710,18 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
   const CalibrationParameters& parameters = state->parameters;
   CalibrationResult result;
   const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  result.residuals = SummarizeResiduals(problem);
+  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
+  result.residuals = SummarizeResiduals(problem, errors);
   est.cost_per_observation.assign(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior && problem.blocks()[b].active)
       est.cost_per_observation[problem.blocks()[b].observation] += 0.5 * residuals[b].squaredNorm();
   for (int i : est.outliers) result.residuals.outliers.push_back(session.observations[i].id);
+  // The fit's own residuals where they are the plain problem's.
   result.per_observation =
-      ObservationResiduals(session, parameters, state->InlierOptions(), est.outliers);
+      problem.has_robot_noise()
+          ? ObservationResiduals(session, parameters, state->InlierOptions(), est.outliers)
+          : ObservationResiduals(session, parameters, problem, residuals, errors, est.outliers);
   result.warnings =
       WeakDirections(est.covariance, est.observability, problem, session, options.observability);
   AddSessionWarnings(session, options.measurements,
