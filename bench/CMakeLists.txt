@@ -25,4 +25,8 @@ if(BEAMCAL_BUILD_BENCHMARKS)
   add_executable(beamcal_estimate_dump compare/estimate_dump.cc)
   target_link_libraries(beamcal_estimate_dump PRIVATE beamcal::bench beamcal::estimator
                         beamcal::sim beamcal_warnings)
+  # The sessions the adaptive procedure makes of fixed seeds, hashed bit for bit: that a
+  # change of the planner or the simulator leaves them exactly as they were.
+  add_executable(beamcal_session_dump compare/session_dump.cc)
+  target_link_libraries(beamcal_session_dump PRIVATE beamcal::bench beamcal::sim beamcal_warnings)
 endif()
