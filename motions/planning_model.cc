@@ -161,22 +161,58 @@ Eigen::MatrixXd PlanningModel::InformationOf(const Pose& flange, int tool, int l
   return j.transpose() * NoiseCovariance(flange, tool, locates).llt().solve(j);
 }
 
-double NormQuantile95(const Eigen::Matrix3d& covariance) {
-  static const std::vector<Eigen::Vector3d> samples = [] {
+namespace {
+
+constexpr int kQuantileSamples = 4000;
+constexpr int kQuantileRank = 3800;  // The p95 of kQuantileSamples.
+
+// The fixed standard normal samples of NormQuantile95, one array per
+// coordinate (the loop over them vectorizes).
+struct QuantileSamples {
+  double x[kQuantileSamples], y[kQuantileSamples], z[kQuantileSamples];
+};
+
+const QuantileSamples& Samples() {
+  static const QuantileSamples samples = [] {
     std::mt19937_64 rng(12345);
     std::normal_distribution<double> n(0.0, 1.0);
-    std::vector<Eigen::Vector3d> s(4000);
-    for (auto& v : s) v = Eigen::Vector3d(n(rng), n(rng), n(rng));
+    QuantileSamples s;
+    for (int i = 0; i < kQuantileSamples; ++i) {
+      // Drawn as the samples have always been drawn (the order in which the
+      // three draws reach the vector is the compiler's), so the quantile
+      // stays what it was.
+      const Eigen::Vector3d v(n(rng), n(rng), n(rng));
+      s.x[i] = v.x();
+      s.y[i] = v.y();
+      s.z[i] = v.z();
+    }
     return s;
   }();
+  return samples;
+}
+
+}  // namespace
+
+double NormQuantile95(const Eigen::Matrix3d& covariance) {
+  const QuantileSamples& s = Samples();
   const Eigen::LLT<Eigen::Matrix3d> llt(0.5 * (covariance + covariance.transpose()));
   if (llt.info() != Eigen::Success) return INFINITY;
   const Eigen::Matrix3d l = llt.matrixL();
-  std::vector<double> norms;
-  norms.reserve(samples.size());
-  for (const auto& v : samples) norms.push_back((l * v).norm());
-  std::nth_element(norms.begin(), norms.begin() + 3800, norms.end());
-  return norms[3800];
+  // |L v|^2 of each sample, L lower triangular, with the sums associated as
+  // Eigen's (L v).squaredNorm() associates them (row k of L v is
+  // l_k0 v_0 + (l_k1 v_1 + l_k2 v_2)): the quantile of the norms is the root
+  // of that of the squares (the root is monotonic), bit for bit the same.
+  const double l00 = l(0, 0), l10 = l(1, 0), l11 = l(1, 1);
+  const double l20 = l(2, 0), l21 = l(2, 1), l22 = l(2, 2);
+  double squares[kQuantileSamples];
+  for (int i = 0; i < kQuantileSamples; ++i) {
+    const double a = l00 * s.x[i];
+    const double b = l10 * s.x[i] + l11 * s.y[i];
+    const double c = l20 * s.x[i] + (l21 * s.y[i] + l22 * s.z[i]);
+    squares[i] = (a * a + b * b) + c * c;
+  }
+  std::nth_element(squares, squares + kQuantileRank, squares + kQuantileSamples);
+  return std::sqrt(squares[kQuantileRank]);
 }
 
 }  // namespace beamcal

@@ -279,7 +279,9 @@ class Executor {
     result_.cycle_time_s = cell_->ElapsedSeconds();
     result_.estimate = model_.estimate();
     const Eigen::MatrixXd& info = model_.data_information();
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info);
+    // Eigenvalues only: the same values as with the eigenvectors, at a
+    // fraction of the cost.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info, Eigen::EigenvaluesOnly);
     if (eig.eigenvalues().minCoeff() > 1e-12 * std::max(1.0, eig.eigenvalues().maxCoeff())) {
       result_.predicted_covariance = info.inverse();
       const int t = model_.OffsetIndex(tool_);
@@ -293,7 +295,7 @@ class Executor {
   // Predicted p95 of |dt| with `extra` information added to the data's.
   double ToolP95(const Eigen::MatrixXd& extra) const {
     const Eigen::MatrixXd info = model_.data_information() + extra;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(info, Eigen::EigenvaluesOnly);
     if (!(eig.eigenvalues().minCoeff() > 1e-9 * std::max(1.0, eig.eigenvalues().maxCoeff())))
       return INFINITY;
     const int t = model_.OffsetIndex(tool_);
