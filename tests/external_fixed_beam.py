@@ -190,7 +190,11 @@ def transitions(cell, rotation, tcp_from, tcp_to):
             tcp = add(tcp_from, mul(s, sub(tcp_to, tcp_from)))
             return line_to_segment(point, direction, tcp, sub(tcp, arm)) - reach
 
-        steps = 4000
+        # The scan only brackets each transition for the bisection, which
+        # finds it to double precision. 400 steps are 0.15 mm on the longest
+        # pass: a beam is missed only where the tool grazes it by less (its
+        # chord shorter than a step), and then both its edges are.
+        steps = 400
         previous = gap(0.0)
         for i in range(1, steps + 1):
             s = i / steps
