@@ -10,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(BEAMCAL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(BEAMCAL_BUILD_ACCURACY_TESTS "Build the Monte Carlo gates (tests/*_accuracy_test.cc)" ON)
 option(BEAMCAL_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
 option(BEAMCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(BEAMCAL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
@@ -29,7 +30,10 @@ if(BEAMCAL_SANITIZE OR BEAMCAL_FUZZ)
   set(sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer
                      -fno-sanitize-recover=undefined)
   if(BEAMCAL_FUZZ)
-    list(APPEND sanitize_flags -fsanitize=fuzzer-no-link)
+    # The sanitizers' and libFuzzer's reports need files and lines only: line
+    # tables instead of RelWithDebInfo's full debug information (a test's
+    # object 3.8x smaller, its compile 17% faster).
+    list(APPEND sanitize_flags -gline-tables-only)
   endif()
   add_compile_options(${sanitize_flags})
   add_link_options(-fsanitize=address,undefined)
@@ -40,6 +44,10 @@ if(BEAMCAL_SANITIZE OR BEAMCAL_FUZZ)
   # libceres' assumption.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
+# libFuzzer's coverage where the fuzzers look: the libraries (beamcal_add_library)
+# and the fuzz targets. The tests and the program need none: it cost a test's
+# compile 11%.
+set(beamcal_fuzz_coverage $<$<BOOL:${BEAMCAL_FUZZ}>:-fsanitize=fuzzer-no-link>)
 
 include(GNUInstallDirs)
 
@@ -55,6 +63,7 @@ function(beamcal_add_library name)
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/beamcal>)
   target_link_libraries(beamcal_${name} PUBLIC ${ARG_DEPS}
                         PRIVATE $<BUILD_INTERFACE:beamcal_warnings>)
+  target_compile_options(beamcal_${name} PRIVATE ${beamcal_fuzz_coverage})
   install(TARGETS beamcal_${name} EXPORT beamcalTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -26,7 +26,8 @@ targets=("$@")
     driver_answers_fuzzer)
 build="$root/build-fuzz"
 cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS="$build_tests" -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
+  -DBEAMCAL_FUZZ=ON -DBEAMCAL_BUILD_TESTS="$build_tests" -DBEAMCAL_BUILD_ACCURACY_TESTS=OFF \
+  -DBEAMCAL_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" --target "${targets[@]}"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -5,7 +5,15 @@ include(GoogleTest)
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
 foreach(source ${test_sources})
   get_filename_component(name ${source} NAME_WE)
+  if(name MATCHES "_accuracy_test$" AND NOT BEAMCAL_BUILD_ACCURACY_TESTS)
+    continue()
+  endif()
   add_executable(${name} ${source})
+  # The tests' own code runs little of the arithmetic (the libraries keep
+  # -O3): -O1 compiles it 25-30% faster. IEEE arithmetic without contraction
+  # (-std=c++17) gives the same numbers at every level.
+  target_compile_options(${name} PRIVATE
+    $<$<OR:$<CONFIG:Release>,$<CONFIG:RelWithDebInfo>>:-O1>)
   target_link_libraries(${name} PRIVATE beamcal_test_support GTest::gtest GTest::gtest_main
                         beamcal_warnings)
   # Test programs find the data and the beamcal program without environment,
@@ -16,7 +24,9 @@ foreach(source ${test_sources})
   add_dependencies(${name} beamcal)
   # *_accuracy_test.cc are the Monte Carlo gates: label "accuracy".
   if(name MATCHES "_accuracy_test$")
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS accuracy TIMEOUT 900)
+    # COST: the long gates start first, so that two jobs end together.
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                         PROPERTIES LABELS accuracy TIMEOUT 900 COST 100)
   else()
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   endif()
@@ -49,14 +59,14 @@ if(Python3_Interpreter_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_fixed_beam.py
                    --beamcal=$<TARGET_FILE:beamcal> --sessions=40 --seed=7
                    --keep=${PROJECT_BINARY_DIR}/external_fixed_beam)
-  set_tests_properties(ExternalFixedBeamSessions PROPERTIES LABELS accuracy TIMEOUT 600)
+  set_tests_properties(ExternalFixedBeamSessions PROPERTIES LABELS accuracy TIMEOUT 600 COST 1000)
   # beamcal run against a fixed-beam unit's driver written apart from it
   # (tests/external_fixed_beam_driver.py, the same physics): both plans,
   # noise-free exact and noisy within the reported sigmas.
   add_test(NAME ExternalFixedBeamDriver
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_fixed_beam_driver.py
                    --beamcal=$<TARGET_FILE:beamcal> --cells=3 --seed=21)
-  set_tests_properties(ExternalFixedBeamDriver PROPERTIES TIMEOUT 600)
+  set_tests_properties(ExternalFixedBeamDriver PROPERTIES TIMEOUT 600 COST 100)
   # Located-TCP sessions of a noisy robot made apart from beamcal
   # (tests/external_robot_noise.py, its own rotations and cells): robot
   # noise declared, left out (refused), estimated, and an exact robot.
@@ -64,5 +74,5 @@ if(Python3_Interpreter_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_robot_noise.py
                    --beamcal=$<TARGET_FILE:beamcal> --sessions=40 --seed=17
                    --keep=${PROJECT_BINARY_DIR}/external_robot_noise)
-  set_tests_properties(ExternalRobotNoiseSessions PROPERTIES LABELS accuracy TIMEOUT 600)
+  set_tests_properties(ExternalRobotNoiseSessions PROPERTIES LABELS accuracy TIMEOUT 600 COST 100)
 endif()
