@@ -11,8 +11,10 @@
 #include "bench/simulation.h"
 #include "ceres/cost_function.h"
 #include "estimator/joint_estimator.h"
+#include "locate/locate.h"
 #include "residuals/edge_error.h"
 #include "residuals/point_error.h"
+#include "sim/simulated_cell.h"
 #include "sim/synthetic.h"
 
 namespace beamcal {
@@ -98,6 +100,74 @@ BENCHMARK(BM_JointEstimate)
     ->Complexity(benchmark::oN)
     ->Iterations(2);
 BENCHMARK(BM_JointEstimate)->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// General motions (random rotations of up to 30 deg about the TCP, the TCP
+// moved up to 10 mm per axis), each observation a simulated one-way locate
+// (LocateTcp on the simulated cell, about 10 raw edges), until the session
+// holds `num_edges` edges.
+Session GeneralEdgeSession(int num_edges) {
+  std::mt19937_64 rng(7);
+  const Scenario s = RandomScenario(&rng);
+  StatusOr<std::unique_ptr<SimulatedCell>> created =
+      SimulatedCell::Create(s, SimulatedCellOptions(), &rng);
+  CHECK(created.ok()) << created.status().message();
+  SimulatedCell& cell = **created;
+  Session session = s.SessionSkeleton();
+  SetLocateNoise(false, LocateOptions(), &session);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Vector3d start_tcp = TrueTcpInSensor(s, s.start_base_from_flange);
+  // The beam plane this far below the TCP's lowest place while the robot moves.
+  const double clear_z = start_tcp.z() - 15.0;
+  int edges = 0;
+  for (int j = 0; edges < num_edges; ++j) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Eigen::Quaterniond rotation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(30.0 * kDegToRad * std::abs(u(rng)), axis)) *
+        s.start_base_from_flange.rotation;
+    const Eigen::Vector3d tcp = start_tcp + 10.0 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const Pose flange = FlangeForTcp(s, rotation, tcp);
+    CHECK(cell.MoveAxes(SensorAxes{cell.Axes().x, cell.Axes().y, clear_z, 0.0}).ok());
+    CHECK(cell.MoveFlange(flange).ok());
+    CHECK(cell.MoveAxes(SensorAxes{tcp.x(), tcp.y(), clear_z, 0.0}).ok());
+    LocateRequest request;
+    request.expected_tcp_in_sensor = tcp;
+    const LocateResult located = LocateTcp(&cell, cell.mounted_tool().radius, request);
+    CHECK(located.ok()) << located.message;
+    edges += static_cast<int>(located.edges.size());
+    StatusOr<Observation> o =
+        ObservationFromLocate(located, flange, "pose-" + std::to_string(j), s.tools[0].name, "");
+    CHECK(o.ok()) << o.status().message();
+    session.observations.push_back(std::move(*o));
+  }
+  return session;
+}
+
+// joint-edges on general sessions of n raw edges: its time and its peak
+// memory (issue 16: 1,000,000 edges within 1 GiB, session included; run one
+// size alone for its own peak).
+void BM_JointEdgesEstimate(benchmark::State& state) {
+  const Session session = GeneralEdgeSession(static_cast<int>(state.range(0)));
+  JointEstimatorOptions options;
+  options.measurements = MeasurementKind::kEdges;
+  for (auto _ : state) {
+    StatusOr<CalibrationResult> r = EstimateJoint(session, options);
+    CHECK(r.ok()) << r.status().message();
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["observations"] = static_cast<double>(session.observations.size());
+  state.counters["s_per_edge"] = benchmark::Counter(
+      static_cast<double>(state.range(0)),
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  rusage usage;
+  getrusage(RUSAGE_SELF, &usage);
+  state.counters["peak_rss_MiB"] = static_cast<double>(usage.ru_maxrss) / 1024.0;
+}
+BENCHMARK(BM_JointEdgesEstimate)
+    ->Arg(10000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
+BENCHMARK(BM_JointEdgesEstimate)->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 // The joint estimate of simulated paper-scenario sessions (the benchmark's
 // "paper" scenario): located points and edges.
