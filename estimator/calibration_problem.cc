@@ -151,6 +151,13 @@ CalibrationProblem::CalibrationProblem(const Session& session, const Calibration
   };
   // The measurements of one stay of the robot (StayLengths) share its error:
   // one group per stay, made at its first measurement with robot noise.
+  // Every block at once: at a million measurements the vectors' doublings
+  // held 1.5 times their final size while they copied.
+  size_t num_blocks = 1;  // A prior.
+  for (size_t i = 0; i < session.observations.size(); ++i)
+    num_blocks += uses_edges[i] ? session.observations[i].edges.size() : 1;
+  blocks_.reserve(num_blocks);
+  costs_.reserve(num_blocks);
   const std::vector<int> stays = StayLengths(session);
   size_t stay_begin = 0;
   int stay_group = -1;
@@ -607,23 +614,33 @@ CalibrationParameters CalibrationProblem::Parameters() const {
   return p;
 }
 
-std::vector<Eigen::VectorXd> CalibrationProblem::BlockResiduals() const {
-  std::vector<Eigen::VectorXd> out;
-  out.reserve(blocks_.size());
-  for (const Block& b : blocks_) {
-    Eigen::VectorXd r(b.size);
-    if (!b.cost->Evaluate(b.parameters.data(), r.data(), nullptr))
-      r.setConstant(std::numeric_limits<double>::quiet_NaN());  // As in BlockErrorsMm.
-    out.push_back(std::move(r));
+namespace {
+BlockVectors SizedFor(const std::vector<CalibrationProblem::Block>& blocks) {
+  size_t num_values = 0;
+  for (const CalibrationProblem::Block& b : blocks) num_values += b.size;
+  BlockVectors out;
+  out.Reserve(blocks.size(), num_values);
+  return out;
+}
+}  // namespace
+
+BlockVectors CalibrationProblem::BlockResiduals() const {
+  BlockVectors out = SizedFor(blocks_);
+  for (size_t i = 0; i < blocks_.size(); ++i) {
+    const Block& b = blocks_[i];
+    out.Append(b.size, 0.0);
+    if (!b.cost->Evaluate(b.parameters.data(), out[i].data(), nullptr))
+      out[i].setConstant(std::numeric_limits<double>::quiet_NaN());  // As in BlockErrorsMm.
   }
   return out;
 }
 
-std::vector<Eigen::VectorXd> CalibrationProblem::BlockErrorsMm() const {
-  std::vector<Eigen::VectorXd> out;
-  out.reserve(blocks_.size());
-  for (const Block& b : blocks_) {
-    Eigen::VectorXd r(b.size);
+BlockVectors CalibrationProblem::BlockErrorsMm() const {
+  BlockVectors out = SizedFor(blocks_);
+  for (size_t i = 0; i < blocks_.size(); ++i) {
+    const Block& b = blocks_[i];
+    out.Append(b.size, 0.0);
+    Eigen::Map<Eigen::VectorXd> r = out[i];
     // A residual that does not evaluate is NaN, never garbage: a result
     // holding it is refused (Estimate(), exit 4).
     if (!b.measurement->Evaluate(b.parameters.data(), r.data(), nullptr))
@@ -633,33 +650,132 @@ std::vector<Eigen::VectorXd> CalibrationProblem::BlockErrorsMm() const {
     } else if (!b.prior) {
       r *= b.sigma_mm;
     }
-    out.push_back(std::move(r));
   }
   return out;
 }
 
-StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
-  ceres::Problem::EvaluateOptions options;
-  options.apply_loss_function = false;
-  options.parameter_blocks = estimated_blocks_;
+Status CalibrationProblem::VisitJacobian(bool shifts, const JacobianVisitor& visit) const {
+  // Each active block evaluated directly, in the layout of
+  // ceres::Problem::Evaluate (rows in blocks() order, then the shifts'
+  // priors; per row the columns ascending, the rotation's through its
+  // manifold's PlusJacobian): a caller that reduces the rows as they come
+  // (the information, the observability) never holds the matrix, which at
+  // a million measurements was a fifth of the peak memory, twice (Ceres'
+  // CompressedRowSparseMatrix and its CRSMatrix copy).
+  const int num_tangent_columns = num_tangent();
+  std::vector<int> first_column(estimated_blocks_.size());
+  for (size_t j = 0, column = 0; j < estimated_blocks_.size(); ++j) {
+    first_column[j] = static_cast<int>(column);
+    column += tangent_sizes_[j];
+  }
+  // The shifts' columns follow the tangent ones, in robot_groups() order.
+  std::vector<const double*> shift_blocks;
+  if (shifts)
+    for (const RobotGroup& group : robot_groups_)
+      if (group.shift) shift_blocks.push_back(group.shift->u);
+  // A parameter block's first column and tangent size; -1 where it is held.
+  auto column_of = [&](const double* block, int* tangent_size) {
+    for (size_t j = 0; j < estimated_blocks_.size(); ++j)
+      if (estimated_blocks_[j] == block) {
+        *tangent_size = tangent_sizes_[j];
+        return first_column[j];
+      }
+    *tangent_size = 3;
+    for (size_t g = 0; g < shift_blocks.size(); ++g)
+      if (shift_blocks[g] == block) return num_tangent_columns + 3 * static_cast<int>(g);
+    return -1;
+  };
+  const Status not_finite = Status::NotConverged(
+      "the residuals or their derivatives are not finite at this estimate "
+      "(the data overflow the arithmetic)");
+  Eigen::Matrix<double, 4, 3, Eigen::RowMajor> plus;
+  CHECK(quaternion_manifold_.PlusJacobian(rotation_, plus.data()));
+  constexpr int kMaxRows = 16;
+  constexpr int kMaxWidth = 4;  // Parameter block sizes: the quaternion's 4 at most.
+  constexpr int kMaxColumns = 6 * kMaxWidth;
+  std::array<double, kMaxRows> residuals;
+  std::array<std::array<double, kMaxRows * kMaxWidth>, 6> storage;
+  std::array<int, kMaxColumns> cols;
+  std::array<double, kMaxRows * kMaxColumns> values;
+  // As Ceres' evaluation, a cost that overflows fails too (a residual of
+  // 1e302 sigmas is finite, its square is not).
+  double total_cost = 0.0;
+  auto evaluate = [&](const Block* b, const ceres::CostFunction& cost,
+                      const double* const* parameters, int num_parameters, int size) {
+    CHECK_LE(size, kMaxRows);
+    CHECK_LE(num_parameters, 6);
+    // The evaluated parameters in column order: (first column, block, tangent size).
+    std::array<std::array<int, 3>, 6> order{};
+    int num_order = 0;
+    std::array<double*, 6> jacobians{};
+    for (int j = 0; j < num_parameters; ++j) {
+      int tangent = 0;
+      const int column = column_of(parameters[j], &tangent);
+      if (column < 0) continue;
+      CHECK_LE(cost.parameter_block_sizes()[j], kMaxWidth);
+      jacobians[j] = storage[j].data();
+      order[num_order++] = {column, j, tangent};
+    }
+    for (int o = 1; o < num_order; ++o)  // Insertion sort of at most 6.
+      for (int q = o; q > 0 && order[q][0] < order[q - 1][0]; --q)
+        std::swap(order[q], order[q - 1]);
+    if (!cost.Evaluate(parameters, residuals.data(), jacobians.data())) return false;
+    for (int r = 0; r < size; ++r) total_cost += 0.5 * residuals[r] * residuals[r];
+    int width = 0;
+    for (int o = 0; o < num_order; ++o)
+      for (int c = 0; c < order[o][2]; ++c) cols[width++] = order[o][0] + c;
+    for (int r = 0; r < size; ++r) {
+      if (!std::isfinite(residuals[r])) return false;
+      double* out = values.data() + r * width;
+      for (int o = 0; o < num_order; ++o) {
+        const int j = order[o][1], tangent = order[o][2];
+        const int global = cost.parameter_block_sizes()[j];
+        const double* row = jacobians[j] + r * global;
+        for (int c = 0; c < tangent; ++c) {
+          double value = row[c];
+          // The quaternion's 4 columns to its 3 tangent ones, summed in the
+          // order of Ceres' ResidualBlock.
+          if (global != tangent) {
+            value = 0.0;
+            for (int k = 0; k < global; ++k) value += row[k] * plus(k, c);
+          }
+          if (!std::isfinite(value)) return false;
+          *out++ = value;
+        }
+      }
+    }
+    visit(b, size, width, cols.data(), values.data());
+    return true;
+  };
   for (const Block& b : blocks_)
-    if (b.active) options.residual_blocks.push_back(b.id);
+    if (b.active && !evaluate(&b, *b.cost, b.parameters.data(), b.num_parameters, b.size))
+      return not_finite;
   for (const RobotGroup& group : robot_groups_) {
     if (!shifts || !group.shift) continue;
-    options.parameter_blocks.push_back(group.shift->u);
-    options.residual_blocks.push_back(group.shift->prior_id);
+    double* u[] = {group.shift->u};
+    if (!evaluate(nullptr, group.shift->prior, u, 1, 3)) return not_finite;
   }
+  if (!std::isfinite(total_cost)) return not_finite;
+  return Status::Ok();
+}
+
+StatusOr<ceres::CRSMatrix> CalibrationProblem::EvaluateJacobian(bool shifts) {
   ceres::CRSMatrix jacobian;
-  double cost = 0.0;
-  // Ceres' Evaluate fails on a non-finite residual or Jacobian entry and then
-  // leaves the matrix empty.
-  if (!problem_->Evaluate(options, &cost, nullptr, nullptr, &jacobian) || !std::isfinite(cost))
-    return Status::NotConverged(
-        "the residuals or their derivatives are not finite at this estimate "
-        "(the data overflow the arithmetic)");
-  CHECK_EQ(jacobian.num_cols,
-           static_cast<int>(options.parameter_blocks.size() - estimated_blocks_.size()) * 3 +
-               num_tangent());
+  jacobian.num_cols = num_tangent();
+  for (const RobotGroup& group : robot_groups_)
+    if (shifts && group.shift) jacobian.num_cols += 3;
+  jacobian.num_rows = 0;
+  jacobian.rows.push_back(0);
+  const Status visited = VisitJacobian(shifts, [&](const Block*, int size, int width,
+                                                   const int* cols, const double* values) {
+    for (int r = 0; r < size; ++r) {
+      jacobian.cols.insert(jacobian.cols.end(), cols, cols + width);
+      jacobian.values.insert(jacobian.values.end(), values + r * width, values + (r + 1) * width);
+      jacobian.rows.push_back(static_cast<int>(jacobian.values.size()));
+    }
+    jacobian.num_rows += size;
+  });
+  if (!visited.ok()) return visited;
   return jacobian;
 }
 
@@ -687,18 +803,41 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(
     int* num_residuals, std::optional<ceres::CRSMatrix>* jacobian_out) {
   const bool shifts = has_robot_shifts();
-  StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
-  if (!jacobian.ok()) return jacobian.status();
-  // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
-  // degrees of freedom are the rows without the priors'.
-  const int num_shift_columns = jacobian->num_cols - num_tangent();
-  if (num_residuals) *num_residuals = jacobian->num_rows - num_shift_columns;
-  Eigen::MatrixXd information = InformationFromJacobian(*jacobian, shifts ? num_tangent() : -1);
+  Eigen::MatrixXd information;
+  if (shifts || jacobian_out) {
+    StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
+    if (!jacobian.ok()) return jacobian.status();
+    // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
+    // degrees of freedom are the rows without the priors'.
+    const int num_shift_columns = jacobian->num_cols - num_tangent();
+    if (num_residuals) *num_residuals = jacobian->num_rows - num_shift_columns;
+    information = InformationFromJacobian(*jacobian, shifts ? num_tangent() : -1);
+    if (jacobian_out && !shifts) *jacobian_out = std::move(*jacobian);
+  } else {
+    // Row by row as it is evaluated, the same sums in the same order as
+    // InformationFromJacobian's, without the matrix.
+    const int n = num_tangent();
+    information = Eigen::MatrixXd::Zero(n, n);
+    int rows = 0;
+    const Status visited = VisitJacobian(
+        false, [&](const Block*, int size, int width, const int* cols, const double* values) {
+          for (int r = 0; r < size; ++r) {
+            const double* row = values + r * width;
+            for (int a = 0; a < width; ++a) {
+              double* column = information.data() + static_cast<Eigen::Index>(cols[a]);
+              for (int b = 0; b < width; ++b)
+                column[static_cast<Eigen::Index>(cols[b]) * n] += row[a] * row[b];
+            }
+          }
+          rows += size;
+        });
+    if (!visited.ok()) return visited;
+    if (num_residuals) *num_residuals = rows;
+  }
   if (!information.allFinite())
     return Status::NotConverged(
         "the information matrix is not finite at this estimate "
         "(the data overflow the arithmetic)");
-  if (jacobian_out && !shifts) *jacobian_out = std::move(*jacobian);
   return information;
 }
 

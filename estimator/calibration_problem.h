@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -126,6 +127,36 @@ struct ProblemOptions {
   static ProblemOptions WithNoiseOf(const Session& session);
 };
 
+// One vector per block (BlockResiduals(), BlockErrorsMm()) in one buffer:
+// a million blocks' residuals without a million allocations, which cost
+// more than their evaluation and stayed in the heap beside the problem.
+class BlockVectors {
+ public:
+  BlockVectors() = default;
+  // Room for `num_blocks` vectors of `num_values` values in all.
+  void Reserve(size_t num_blocks, size_t num_values) {
+    begin_.reserve(num_blocks + 1);
+    values_.reserve(num_values);
+  }
+  // Appends a vector of `size` values, each `value`.
+  void Append(int size, double value) {
+    values_.insert(values_.end(), size, value);
+    begin_.push_back(values_.size());
+  }
+  size_t size() const { return begin_.size() - 1; }
+  bool empty() const { return size() == 0; }
+  Eigen::Map<const Eigen::VectorXd> operator[](size_t b) const {
+    return {values_.data() + begin_[b], static_cast<Eigen::Index>(begin_[b + 1] - begin_[b])};
+  }
+  Eigen::Map<Eigen::VectorXd> operator[](size_t b) {
+    return {values_.data() + begin_[b], static_cast<Eigen::Index>(begin_[b + 1] - begin_[b])};
+  }
+
+ private:
+  std::vector<double> values_;
+  std::vector<size_t> begin_{0};
+};
+
 // The problem owns its cost functions and one loss shared by every
 // measurement block, so that the robust pass, the outlier rounds and the
 // analysis reuse one problem: SetLoss() switches the loss, SetOutliers() leaves
@@ -207,11 +238,11 @@ class CalibrationProblem {
   // the loss, in blocks() order, at the current values. A block left out of
   // a robot group is whitened as the group's next block after its active
   // ones (its error given theirs).
-  std::vector<Eigen::VectorXd> BlockResiduals() const;
+  BlockVectors BlockResiduals() const;
   // The measurements' errors in mm (predicted - measured: a located TCP per
   // axis of {S}, an edge along its scan or path), in blocks() order; priors
   // in their sigmas.
-  std::vector<Eigen::VectorXd> BlockErrorsMm() const;
+  BlockVectors BlockErrorsMm() const;
   // J^T J of the whitened residuals of the active blocks without the loss, in
   // the tangent space of estimated_blocks() (rotation tangent = half the
   // rotation angle, as ceres::EigenQuaternionManifold). Also returns the
@@ -230,6 +261,16 @@ class CalibrationProblem {
   // The same, sparse (compressed rows): no dense rows x unknowns matrix for
   // a session of a million measurements.
   StatusOr<ceres::CRSMatrix> SparseJacobian() { return EvaluateJacobian(false); }
+
+  // The whitened Jacobian of the active blocks without the loss, block by
+  // block, without holding it: per block in blocks() order (then, with
+  // `shifts`, each robot shift's prior, block nullptr) its `size` rows of
+  // `width` values (row-major) in the columns `cols`, ascending: columns and
+  // values as SparseJacobian() (EvaluateJacobian(shifts)) holds them. Fails
+  // as Information().
+  using JacobianVisitor = std::function<void(const Block* block, int size, int width,
+                                             const int* cols, const double* values)>;
+  Status VisitJacobian(bool shifts, const JacobianVisitor& visit) const;
 
   int num_observations_used() const { return num_observations_used_; }
 

@@ -60,8 +60,16 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
   // fit that fails leaves them at its last accepted step: the residuals are
   // then a little larger, never smaller, than at the fitted errors.
   static_cast<void>(problem.FitRobotShifts());
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
+  return ObservationResiduals(session, parameters, problem, problem.BlockResiduals(),
+                              problem.BlockErrorsMm(), outliers);
+}
+
+std::vector<ObservationResidual> ObservationResiduals(const Session& session,
+                                                      const CalibrationParameters& parameters,
+                                                      const CalibrationProblem& problem,
+                                                      const BlockVectors& residuals,
+                                                      const BlockVectors& errors,
+                                                      const std::vector<int>& outliers) {
   std::vector<ObservationResidual> out(session.observations.size());
   std::vector<double> squared(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
@@ -93,12 +101,12 @@ bool SessionGivesNoise(const Session& session, MeasurementKind measurements) {
 }
 
 double WhitenedRms(CalibrationProblem* problem, int num_parameters) {
-  const std::vector<Eigen::VectorXd> residuals = problem->BlockResiduals();
+  const BlockVectors residuals = problem->BlockResiduals();
   double sum = problem->RobotShiftSquaredNorm();
   int count = 0;
-  for (const Eigen::VectorXd& r : residuals) {
-    sum += r.squaredNorm();
-    count += static_cast<int>(r.size());
+  for (size_t b = 0; b < residuals.size(); ++b) {
+    sum += residuals[b].squaredNorm();
+    count += static_cast<int>(residuals[b].size());
   }
   return std::sqrt(sum / std::max(1, count - num_parameters));
 }

@@ -26,6 +26,19 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const ProblemOptions& options,
                                                       const std::vector<int>& outliers);
 
+// The same from the fit itself: `problem` holds every block of those options
+// (left out or not) at `parameters`, and `residuals` and `errors` are its
+// BlockResiduals() and BlockErrorsMm(). Only without robot noise
+// (!problem.has_robot_noise()): there each block's residual is its own, so a
+// left-out block's is what a problem of every block gives it, and no second
+// problem of a million blocks is built.
+std::vector<ObservationResidual> ObservationResiduals(const Session& session,
+                                                      const CalibrationParameters& parameters,
+                                                      const CalibrationProblem& problem,
+                                                      const BlockVectors& residuals,
+                                                      const BlockVectors& errors,
+                                                      const std::vector<int>& outliers);
+
 // Whether the session gives the noise of every measurement kind `options`
 // selects (sigma_tcp for located TCPs, sigma_edge for edges).
 bool SessionGivesNoise(const Session& session, MeasurementKind measurements);

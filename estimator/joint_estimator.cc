@@ -93,13 +93,16 @@ StatusOr<CalibrationParameters> InitialEstimate(const Session& session,
 }
 
 ResidualSummary SummarizeResiduals(const CalibrationProblem& problem) {
-  const std::vector<Eigen::VectorXd> errors = problem.BlockErrorsMm();
+  return SummarizeResiduals(problem, problem.BlockErrorsMm());
+}
+
+ResidualSummary SummarizeResiduals(const CalibrationProblem& problem, const BlockVectors& errors) {
   ResidualSummary summary;
   double sum_sq_mm = 0.0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
     if (block.prior || !block.active) continue;
-    const Eigen::VectorXd& mm = errors[b];
+    const auto mm = errors[b];
     sum_sq_mm += mm.squaredNorm();
     summary.max = std::max(summary.max, mm.cwiseAbs().maxCoeff());
     summary.count += static_cast<int>(mm.size());

@@ -117,6 +117,9 @@ std::vector<std::optional<Eigen::Vector3d>> InitializationPoints(const Session& 
 // Count, RMS and largest magnitude (mm) of the residual components of the
 // active measurement blocks of `problem` at its values.
 ResidualSummary SummarizeResiduals(const CalibrationProblem& problem);
+// The same from its BlockErrorsMm(), evaluated once for the caller's other
+// uses.
+ResidualSummary SummarizeResiduals(const CalibrationProblem& problem, const BlockVectors& errors);
 
 // Chi-square quantile for 1 or 3 degrees of freedom.
 double ChiSquareQuantile(int dof, double probability);

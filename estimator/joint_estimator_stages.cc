@@ -32,7 +32,7 @@ double MaxFitRms(const JointEstimatorOptions& options, int dof) {
 // residual components of the blocks selected by `pick`.
 template <typename Pick>
 double RobustScale(const std::vector<CalibrationProblem::Block>& blocks,
-                   const std::vector<Eigen::VectorXd>& residuals, Pick pick) {
+                   const BlockVectors& residuals, Pick pick) {
   std::vector<double> values;
   for (size_t b = 0; b < blocks.size(); ++b)
     if (pick(blocks[b]))
@@ -47,7 +47,7 @@ double RobustScale(const std::vector<CalibrationProblem::Block>& blocks,
 // norm at its values exceeds the chi-square quantile of their size.
 void FindOutliers(const Session& session, const CalibrationProblem& problem, double probability,
                   std::vector<bool>* drop_point, std::vector<std::vector<bool>>* drop_edge) {
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const BlockVectors residuals = problem.BlockResiduals();
   const double limit_point = ChiSquareQuantile(3, 1.0 - probability);
   const double limit_edge = ChiSquareQuantile(1, 1.0 - probability);
   drop_point->assign(session.observations.size(), false);
@@ -81,8 +81,8 @@ bool IsOutlier(const JointState& state, size_t i) {
 // standard error from the median's, 1 / (2 sqrt(n) f(m)) for n blocks of
 // density f at their median m: 0.56 / sqrt(n) for points, 1.17 / sqrt(n)
 // for edges (`standard_error` gets it for the blocks' mix).
-double FitRobustScale(const CalibrationProblem& problem,
-                      const std::vector<Eigen::VectorXd>& residuals, double* standard_error) {
+double FitRobustScale(const CalibrationProblem& problem, const BlockVectors& residuals,
+                      double* standard_error) {
   std::vector<double> ratios;
   int components = 0;
   double variance = 0.0;  // Of the scale, summed per block.
@@ -110,12 +110,11 @@ double FitRobustScale(const CalibrationProblem& problem,
 // 3 of its standard errors above 1. The robust scale alone cannot tell it at
 // a few poses (at 12 located TCPs its limit is twice the declared noise).
 // The words, "" for none.
-std::string OutliersOfTheNoise(const CalibrationProblem& problem,
-                               const std::vector<Eigen::VectorXd>& first_fit,
+std::string OutliersOfTheNoise(const CalibrationProblem& problem, const BlockVectors& first_fit,
                                double outlier_probability, double probability) {
   double standard_error = 1.0;
   const double scale = FitRobustScale(problem, first_fit, &standard_error);
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const BlockVectors residuals = problem.BlockResiduals();
   int tested = 0, beyond = 0, beyond_at_scale = 0;
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     const CalibrationProblem::Block& block = problem.blocks()[b];
@@ -151,7 +150,7 @@ std::string OutliersOfTheNoise(const CalibrationProblem& problem,
 std::string OutliersOfTheModel(const Session& session, const CalibrationProblem& problem,
                                const JointState& state, double probability, double* scale,
                                double* max_scale) {
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const BlockVectors residuals = problem.BlockResiduals();
   std::vector<double> components;
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior)
@@ -202,16 +201,17 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
-  std::optional<ceres::CRSMatrix> jacobian;
-  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals, &jacobian);
+  // Two evaluations of the Jacobian, each reduced as it comes (J^T J, the
+  // observability's rows): a million measurements' Jacobian held for both
+  // was a fifth of the peak memory, and its evaluation costs less than
+  // holding it did.
+  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals);
   if (!evaluated.ok()) return evaluated.status();
   state->information = std::move(*evaluated);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
   StatusOr<Observability> observability =
-      jacobian
-          ? AnalyzeObservability(*problem, session, options.observability, std::move(*jacobian))
-          : AnalyzeObservability(*problem, session, options.observability);
+      AnalyzeObservability(*problem, session, options.observability);
   if (!observability.ok()) return observability.status();
   est.observability = std::move(*observability);
   return Status::Ok();
@@ -523,7 +523,7 @@ Status EstimateNoiseScale(const Session& session, const JointEstimatorOptions& o
   if (Status s = SolveRewhitened(options.solver, &problem, &summary, &state->estimate); !s.ok())
     return s;
   state->parameters = problem.Parameters();
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const BlockVectors residuals = problem.BlockResiduals();
   // Noise-free data leave residuals of round-off (1e-12 mm and less): a
   // noise level below kNoiseFloorMm would make round-off look like outliers.
   constexpr double kNoiseFloorMm = 1e-9;
@@ -551,7 +551,7 @@ Status FitInliers(const Session& session, const JointEstimatorOptions& options, 
   }
   CalibrationProblem& problem = *state->fit;
   // The first fit's residuals, for the outlier count (OutliersOfTheNoise).
-  std::vector<Eigen::VectorXd> first_fit;
+  BlockVectors first_fit;
   if (options.loss == LossType::kNone) {
     if (Status s = SolveRewhitened(options.solver, &problem, &est.summary, &est); !s.ok()) return s;
     if (est.sigma_known) first_fit = problem.BlockResiduals();
@@ -655,7 +655,7 @@ Status CheckPriors(const Session& session, const JointEstimatorOptions& options,
   const auto& height = session.priors.sensor_height;
   if (!height) return Status::Ok();
   const double limit = std::sqrt(ChiSquareQuantile(1, 1.0 - options.outlier_probability));
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
+  const BlockVectors residuals = problem.BlockResiduals();
   for (size_t b = 0; b < problem.blocks().size(); ++b) {
     if (!problem.blocks()[b].prior || residuals[b].norm() <= limit) continue;
     const double z = problem.Parameters().base_from_sensor.translation.z();
@@ -709,15 +709,22 @@ CalibrationResult JointResult(const Session& session, const JointEstimatorOption
   CalibrationProblem& problem = *state->fit;
   const CalibrationParameters& parameters = state->parameters;
   CalibrationResult result;
-  const std::vector<Eigen::VectorXd> residuals = problem.BlockResiduals();
-  result.residuals = SummarizeResiduals(problem);
+  const BlockVectors residuals = problem.BlockResiduals();
+  const BlockVectors errors = problem.BlockErrorsMm();
+  result.residuals = SummarizeResiduals(problem, errors);
   est.cost_per_observation.assign(session.observations.size(), 0.0);
   for (size_t b = 0; b < problem.blocks().size(); ++b)
     if (!problem.blocks()[b].prior && problem.blocks()[b].active)
       est.cost_per_observation[problem.blocks()[b].observation] += 0.5 * residuals[b].squaredNorm();
   for (int i : est.outliers) result.residuals.outliers.push_back(session.observations[i].id);
+  // The fit's problem holds every block of the inlier options at
+  // `parameters`; with robot noise a left-out block is whitened after its
+  // group's active ones, not as in a problem of every block, which is then
+  // built.
   result.per_observation =
-      ObservationResiduals(session, parameters, state->InlierOptions(), est.outliers);
+      problem.has_robot_noise()
+          ? ObservationResiduals(session, parameters, state->InlierOptions(), est.outliers)
+          : ObservationResiduals(session, parameters, problem, residuals, errors, est.outliers);
   result.warnings =
       WeakDirections(est.covariance, est.observability, problem, session, options.observability);
   AddSessionWarnings(session, options.measurements,

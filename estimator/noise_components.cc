@@ -183,7 +183,7 @@ StatusOr<ComponentStep> VarianceComponentStep(CalibrationProblem* robot, Calibra
   StatusOr<Eigen::MatrixXd> jacobian = sensor->Jacobian();
   if (!jacobian.ok()) return jacobian.status();
   const Eigen::MatrixXd& a = *jacobian;
-  const std::vector<Eigen::VectorXd> residuals = sensor->BlockResiduals();
+  const BlockVectors residuals = sensor->BlockResiduals();
   const std::vector<int> rows = RowOffsets(*sensor);
   const int p = static_cast<int>(a.cols());
   Eigen::MatrixXd n = Eigen::MatrixXd::Zero(p, p);

@@ -5,6 +5,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "core/text.h"
 #include "estimator/edge_points.h"
@@ -282,21 +283,64 @@ void SetIndices(const Eigen::MatrixXd& g, Observability* obs) {
 
 }  // namespace
 
+namespace {
+
+// Calls `take` with each active block of the problem and its Jacobian rows
+// (size x num_tangent, dense, in a buffer reused between blocks).
+using BlockRows = std::function<void(const CalibrationProblem::Block&, Eigen::MatrixXd*)>;
+using RowSource = std::function<Status(const BlockRows& take)>;
+
+StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& session,
+                                    const ObservabilityOptions& options, const RowSource& source);
+
+}  // namespace
+
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
                                              const ObservabilityOptions& options) {
-  StatusOr<ceres::CRSMatrix> jacobian = problem.SparseJacobian();
-  if (!jacobian.ok()) return jacobian.status();
-  return AnalyzeObservability(problem, session, options, std::move(*jacobian));
+  // The rows as they are evaluated: no Jacobian of a million measurements
+  // held beside the problem.
+  const int n = problem.num_tangent();
+  return AnalyzeRows(problem, session, options, [&](const BlockRows& take) {
+    Eigen::MatrixXd g;
+    return problem.VisitJacobian(false, [&](const CalibrationProblem::Block* b, int size, int width,
+                                            const int* cols, const double* values) {
+      g.setZero(size, n);
+      for (int i = 0; i < size; ++i)
+        for (int a = 0; a < width; ++a) g(i, cols[a]) = values[i * width + a];
+      take(*b, &g);
+    });
+  });
 }
 
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
                                              const ObservabilityOptions& options,
                                              ceres::CRSMatrix jacobian_rows) {
+  CHECK_EQ(jacobian_rows.num_cols, problem.num_tangent());
+  return AnalyzeRows(problem, session, options, [&](const BlockRows& take) {
+    const ceres::CRSMatrix* jacobian = &jacobian_rows;
+    Eigen::MatrixXd g;
+    int row = 0;
+    for (const CalibrationProblem::Block& b : problem.blocks()) {
+      if (!b.active) continue;
+      g.setZero(b.size, jacobian->num_cols);
+      for (int i = 0; i < b.size; ++i)
+        for (int a = jacobian->rows[row + i]; a < jacobian->rows[row + i + 1]; ++a)
+          g(i, jacobian->cols[a]) = jacobian->values[a];
+      take(b, &g);
+      row += b.size;
+    }
+    jacobian_rows = ceres::CRSMatrix();  // Its memory back before the decompositions.
+    return Status::Ok();
+  });
+}
+
+namespace {
+
+StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& session,
+                                    const ObservabilityOptions& options, const RowSource& source) {
   BEAMCAL_CHECK_OPTIONS(options);
   const int n = problem.num_tangent();
-  CHECK_EQ(jacobian_rows.num_cols, n);
   const CalibrationParameters x = problem.Parameters();
-  const ceres::CRSMatrix* jacobian = &jacobian_rows;
   Observability obs;
   obs.num_parameters = n;
 
@@ -329,26 +373,21 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   const Eigen::Matrix3d r = x.base_from_sensor.RotationMatrix();
   RowReducer rows(n, options.max_dense_rows);
   std::vector<Eigen::RowVectorXd> prior_rows;
-  int row = 0;
-  for (const CalibrationProblem::Block& b : problem.blocks()) {
-    if (!b.active) continue;
-    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(b.size, n);
-    for (int i = 0; i < b.size; ++i)
-      for (int a = jacobian->rows[row + i]; a < jacobian->rows[row + i + 1]; ++a)
-        g(i, jacobian->cols[a]) = jacobian->values[a];
-    if (b.latched)
-      g.block(0, 0, b.size, 3) += 2.0 * g.block(0, 3, b.size, 3) * Skew(r * obs.centroid);
-    else if (!b.prior)
-      g.block(0, 0, b.size, 3) =
-          -2.0 * g.block(0, 3, b.size, 3) * Skew(r * (obs.points[b.observation] - obs.centroid));
-    for (int i = 0; i < b.size; ++i)
-      if (b.prior)
-        prior_rows.push_back(g.row(i));
-      else
-        rows.Add(g.row(i));
-    row += b.size;
-  }
-  jacobian_rows = ceres::CRSMatrix();  // Its memory back before the decompositions.
+  const Status evaluated =
+      source([&](const CalibrationProblem::Block& b, Eigen::MatrixXd* rows_of) {
+        Eigen::MatrixXd& g = *rows_of;
+        if (b.latched)
+          g.block(0, 0, b.size, 3) += 2.0 * g.block(0, 3, b.size, 3) * Skew(r * obs.centroid);
+        else if (!b.prior)
+          g.block(0, 0, b.size, 3) = -2.0 * g.block(0, 3, b.size, 3) *
+                                     Skew(r * (obs.points[b.observation] - obs.centroid));
+        for (int i = 0; i < b.size; ++i)
+          if (b.prior)
+            prior_rows.push_back(g.row(i));
+          else
+            rows.Add(g.row(i));
+      });
+  if (!evaluated.ok()) return evaluated;
   const Eigen::MatrixXd measured = rows.Rows();
   const int num_total = rows.num_rows() + static_cast<int>(prior_rows.size());
   // The measurements' rows, then the priors' (blocks() order: the prior last).
@@ -413,6 +452,8 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   obs.unobservable = Describe(null_phys, problem, session, obs, used, x);
   return obs;
 }
+
+}  // namespace
 
 std::vector<std::string> WeakDirections(const Eigen::MatrixXd& covariance,
                                         const Observability& observability,

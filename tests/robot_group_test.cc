@@ -69,9 +69,9 @@ struct TwoLocates {
   }
 };
 
-double SquaredSum(const std::vector<Eigen::VectorXd>& residuals) {
+double SquaredSum(const BlockVectors& residuals) {
   double sum = 0.0;
-  for (const Eigen::VectorXd& r : residuals) sum += r.squaredNorm();
+  for (size_t b = 0; b < residuals.size(); ++b) sum += residuals[b].squaredNorm();
   return sum;
 }
 
@@ -90,7 +90,7 @@ TEST(RobotGroupTest, AStayOfTwoCarriesItsLikelihoodExactly) {
   const double expected = (t.d1 - mean).dot(s.inverse() * (t.d1 - mean)) +
                           (t.d2 - mean).dot(s.inverse() * (t.d2 - mean)) +
                           mean.dot((0.5 * s + t.robot_covariance).inverse() * mean);
-  const std::vector<Eigen::VectorXd> r = problem.BlockResiduals();
+  const BlockVectors r = problem.BlockResiduals();
   EXPECT_NEAR(SquaredSum(r), expected, 1e-9 * expected);
   // Each block, by hand in the sensor's whitening (W_S = S^-1/2, r_i = W_S
   // d_i, B = W_S C W_S): its deviation from the stay's mean as it is, plus
@@ -117,7 +117,7 @@ TEST(RobotGroupTest, ALeftOutLocateIsTestedGivenItsStay) {
   const Eigen::Matrix3d& c = t.robot_covariance;
   const Eigen::Vector3d innovation = t.d2 - c * total.inverse() * t.d1;
   const double expected = innovation.dot((total - c * total.inverse() * c).inverse() * innovation);
-  const std::vector<Eigen::VectorXd> r = problem.BlockResiduals();
+  const BlockVectors r = problem.BlockResiduals();
   EXPECT_NEAR(r[1].squaredNorm(), expected, 1e-9 * expected);
   const double first = t.d1.dot(total.inverse() * t.d1);
   EXPECT_NEAR(r[0].squaredNorm(), first, 1e-9 * first);
@@ -172,7 +172,7 @@ TEST(RobotGroupTest, RobotPoseJacobianOfAnEdgeIsTheFlangePerturbation) {
     ++checked;
     for (int axis = 0; axis < 6; ++axis) {
       const double h = axis < 3 ? 1e-4 : 1e-6;
-      std::vector<Eigen::VectorXd> moved[2];
+      BlockVectors moved[2];
       for (int side = 0; side < 2; ++side) {
         Session copy = session;
         copy.robot.reset();

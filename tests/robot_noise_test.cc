@@ -185,7 +185,7 @@ TEST(RobotNoiseTest, PointWithoutRobotNoiseIsWhitenedPerAxis) {
   const CalibrationParameters x = TruthParameters(s);
   CalibrationProblem problem(session, x, ProblemOptions::WithNoiseOf(session));
   EXPECT_FALSE(problem.has_robot_noise());
-  const std::vector<Eigen::VectorXd> r = problem.BlockResiduals();
+  const BlockVectors r = problem.BlockResiduals();
   const Eigen::Vector3d sigma = *session.sensor.TcpSigma();
   for (size_t i = 0; i < session.observations.size(); ++i) {
     const Observation& o = session.observations[i];
