@@ -25,17 +25,17 @@ std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const CalibrationParameters& parameters,
                                                       const ProblemOptions& options,
                                                       const std::vector<int>& outliers);
-// The same from `problem`, a problem of `session` with those measurements
-// at `parameters` (any drops, loss or gauge prior), its BlockResiduals() and
-// BlockErrorsMm() given: without robot noise every block's residual is the
-// plain problem's (the same cost functions at the same values), so no
-// problem is built again. With robot noise, the first form (the plain
-// problem whitens every block of a group together).
+// The same from the fit itself: `problem` holds every block of those options
+// (left out or not) at `parameters`, and `residuals` and `errors` are its
+// BlockResiduals() and BlockErrorsMm(). Only without robot noise
+// (!problem.has_robot_noise()): there each block's residual is its own, so a
+// left-out block's is what a problem of every block gives it, and no second
+// problem of a million blocks is built.
 std::vector<ObservationResidual> ObservationResiduals(const Session& session,
                                                       const CalibrationParameters& parameters,
                                                       const CalibrationProblem& problem,
-                                                      const std::vector<Eigen::VectorXd>& residuals,
-                                                      const std::vector<Eigen::VectorXd>& errors,
+                                                      const BlockVectors& residuals,
+                                                      const BlockVectors& errors,
                                                       const std::vector<int>& outliers);
 
 // Whether the session gives the noise of every measurement kind `options`
