@@ -32,7 +32,7 @@ if(BEAMCAL_SANITIZE OR BEAMCAL_FUZZ)
   if(BEAMCAL_FUZZ)
     # The sanitizers' and libFuzzer's reports need files and lines only: line
     # tables instead of RelWithDebInfo's full debug information (a test's
-    # object 3.8x smaller, its compile 17% faster).
+    # object 4.3x smaller, its compile 17% faster).
     list(APPEND sanitize_flags -gline-tables-only)
   endif()
   add_compile_options(${sanitize_flags})

@@ -1,6 +1,7 @@
 beamcal_add_library(estimator
   SOURCES
     calibration_problem.cc
+    calibration_problem_evaluation.cc
     check_report.cc
     chi_square.cc
     circle_fit.cc
