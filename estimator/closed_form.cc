@@ -447,12 +447,15 @@ StatusOr<CalibrationResult> EstimateClosedForm(const Session& session,
                                                ClosedFormStages* stages_out) {
   BEAMCAL_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
-  const MotionSummary motions = AnalyzeMotions(session, options.motions);
+  // The rotation stage before the rest of the analysis: a session without
+  // two pure translations (general motions) stops here.
+  MotionSummary motions = AnalyzeTranslations(session, options.motions);
   ClosedFormStages stages;
 
   StatusOr<RotationStage> rotation = EstimateSensorRotation(session, motions, options);
   if (!rotation.ok()) return rotation.status();
   stages.rotation = *rotation;
+  AnalyzeRotations(session, options.motions, &motions);
   const Eigen::Matrix3d& r = stages.rotation.base_from_sensor_rotation;
 
   for (const Tool& tool : session.tools) {

@@ -369,6 +369,12 @@ void FindFamilies(const Session& session, const MotionOptions& options, ToolMoti
 }  // namespace
 
 MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& options) {
+  MotionSummary summary = AnalyzeTranslations(session, options);
+  AnalyzeRotations(session, options, &summary);
+  return summary;
+}
+
+MotionSummary AnalyzeTranslations(const Session& session, const MotionOptions& options) {
   BEAMCAL_CHECK_OPTIONS(options);
   MotionSummary summary;
   for (const Tool& tool : session.tools) {
@@ -397,7 +403,15 @@ MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& option
         m.translations.push_back(t);
       }
     }
+    summary.tools.push_back(std::move(m));
+  }
+  return summary;
+}
 
+void AnalyzeRotations(const Session& session, const MotionOptions& options,
+                      MotionSummary* summary) {
+  BEAMCAL_CHECK_OPTIONS(options);
+  for (ToolMotions& m : summary->tools) {
     m.arcs = FindArcs(session, m.observations, options);
     FindFamilies(session, options, &m);
 
@@ -429,9 +443,7 @@ MotionSummary AnalyzeMotions(const Session& session, const MotionOptions& option
       for (int g : group) largest = std::max(largest, angles[g]);
       m.rotation_angles_deg.push_back(largest);
     }
-    summary.tools.push_back(std::move(m));
   }
-  return summary;
 }
 
 }  // namespace beamcal

@@ -101,6 +101,15 @@ struct MotionSummary {
 MotionSummary AnalyzeMotions(const Session& session,
                              const MotionOptions& options = MotionOptions());
 
+// AnalyzeMotions in two steps, for a caller that may stop after the first
+// (the closed form, whose rotation stage needs only the translations: on a
+// session of general motions the rest is most of the analysis' cost).
+// First: each tool's observations, orientation groups and translations.
+MotionSummary AnalyzeTranslations(const Session& session, const MotionOptions& options);
+// Then: the arcs, families and rotation axes of each tool of `summary`.
+void AnalyzeRotations(const Session& session, const MotionOptions& options,
+                      MotionSummary* summary);
+
 // Relative rotation R_b R_a^T as a unit axis (in {B}) and angle in degrees
 // in [0, 180]; the axis is arbitrary when the angle is 0.
 void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
