@@ -1,13 +1,12 @@
 // CalibrationProblem at its values: the residuals of every block, the
 // Jacobian (visited row by row or held), and the information. The building
 // and solving of the problem is in calibration_problem.cc.
-#include "estimator/calibration_problem.h"
-
 #include <Eigen/Cholesky>
 #include <array>
 #include <cmath>
 #include <limits>
 
+#include "estimator/calibration_problem.h"
 #include "glog/logging.h"
 
 namespace beamcal {

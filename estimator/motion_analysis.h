@@ -107,8 +107,7 @@ MotionSummary AnalyzeMotions(const Session& session,
 // First: each tool's observations, orientation groups and translations.
 MotionSummary AnalyzeTranslations(const Session& session, const MotionOptions& options);
 // Then: the arcs, families and rotation axes of each tool of `summary`.
-void AnalyzeRotations(const Session& session, const MotionOptions& options,
-                      MotionSummary* summary);
+void AnalyzeRotations(const Session& session, const MotionOptions& options, MotionSummary* summary);
 
 // Relative rotation R_b R_a^T as a unit axis (in {B}) and angle in degrees
 // in [0, 180]; the axis is arbitrary when the angle is 0.
