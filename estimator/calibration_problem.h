@@ -256,23 +256,16 @@ class CalibrationProblem {
   // is not finite: a session built in code may hold numbers that overflow the
   // arithmetic.
   StatusOr<Eigen::MatrixXd> Information(int* num_residuals);
-  // The same; without robot shifts it also returns its Jacobian, which is
-  // SparseJacobian()'s (else `jacobian` is left as it was).
-  StatusOr<Eigen::MatrixXd> Information(int* num_residuals,
-                                        std::optional<ceres::CRSMatrix>* jacobian);
   // The whitened Jacobian itself, dense, without the loss: rows of the active
   // blocks in blocks() order (block.size rows each), columns as
   // Information(). Fails as it.
   StatusOr<Eigen::MatrixXd> Jacobian();
-  // The same, sparse (compressed rows): no dense rows x unknowns matrix for
-  // a session of a million measurements.
-  StatusOr<ceres::CRSMatrix> SparseJacobian() { return EvaluateJacobian(false); }
 
   // The whitened Jacobian of the active blocks without the loss, block by
   // block, without holding it: per block in blocks() order (then, with
   // `shifts`, each robot shift's prior, block nullptr) its `size` rows of
   // `width` values (row-major) in the columns `cols`, ascending: columns and
-  // values as SparseJacobian() (EvaluateJacobian(shifts)) holds them. Fails
+  // values as EvaluateJacobian(shifts) holds them. Fails
   // as Information().
   using JacobianVisitor = std::function<void(const Block* block, int size, int width,
                                              const int* cols, const double* values)>;

@@ -194,22 +194,16 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
 }
 
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
-  return Information(num_residuals, nullptr);
-}
-
-StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(
-    int* num_residuals, std::optional<ceres::CRSMatrix>* jacobian_out) {
   const bool shifts = has_robot_shifts();
   Eigen::MatrixXd information;
-  if (shifts || jacobian_out) {
+  if (shifts) {
     StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
     if (!jacobian.ok()) return jacobian.status();
     // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
     // degrees of freedom are the rows without the priors'.
     const int num_shift_columns = jacobian->num_cols - num_tangent();
     if (num_residuals) *num_residuals = jacobian->num_rows - num_shift_columns;
-    information = InformationFromJacobian(*jacobian, shifts ? num_tangent() : -1);
-    if (jacobian_out && !shifts) *jacobian_out = std::move(*jacobian);
+    information = InformationFromJacobian(*jacobian, num_tangent());
   } else {
     // Row by row as it is evaluated, the same sums in the same order as
     // InformationFromJacobian's, without the matrix.

@@ -312,28 +312,6 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
   });
 }
 
-StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options,
-                                             ceres::CRSMatrix jacobian_rows) {
-  CHECK_EQ(jacobian_rows.num_cols, problem.num_tangent());
-  return AnalyzeRows(problem, session, options, [&](const BlockRows& take) {
-    const ceres::CRSMatrix* jacobian = &jacobian_rows;
-    Eigen::MatrixXd g;
-    int row = 0;
-    for (const CalibrationProblem::Block& b : problem.blocks()) {
-      if (!b.active) continue;
-      g.setZero(b.size, jacobian->num_cols);
-      for (int i = 0; i < b.size; ++i)
-        for (int a = jacobian->rows[row + i]; a < jacobian->rows[row + i + 1]; ++a)
-          g(i, jacobian->cols[a]) = jacobian->values[a];
-      take(b, &g);
-      row += b.size;
-    }
-    jacobian_rows = ceres::CRSMatrix();  // Its memory back before the decompositions.
-    return Status::Ok();
-  });
-}
-
 namespace {
 
 StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& session,

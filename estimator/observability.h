@@ -79,11 +79,6 @@ struct Observability {
 // located TCP of their observation. Priors enter as they are.
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
                                              const ObservabilityOptions& options = {});
-// The same from `jacobian`, problem.SparseJacobian() at its values (one
-// evaluation for this and the information).
-StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options,
-                                             ceres::CRSMatrix jacobian);
 
 // The determined directions whose 1-sigma in `covariance` (mm and full
 // angles in problem.labels() order, as ParameterCovariance) exceeds

@@ -119,42 +119,6 @@ TEST(ObservabilityTest, TwoRotationAxesDetermineAllNine) {
   EXPECT_TRUE(std::isfinite(obs.condition_number));
 }
 
-// The joint estimate hands AnalyzeObservability the Jacobian of its
-// information's evaluation: the same matrix as Jacobian(), and the same
-// analysis as from its own evaluation, with and without a prior's rows (the
-// reference singular value then comes from the measurements' rows alone).
-TEST(ObservabilityTest, GivenJacobianGivesTheSameAnalysis) {
-  for (const bool prior : {false, true}) {
-    Session s = Skeleton(0.01);
-    AddTranslations(&s, kDown);
-    for (double angle : {20.0, -25.0, 40.0})
-      Add(&s, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
-    if (prior) s.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.01};
-    CalibrationProblem problem(s, Truth(s), ProblemOptions::WithNoiseOf(s));
-    std::optional<ceres::CRSMatrix> jacobian;
-    int num_residuals = 0;
-    ASSERT_TRUE(problem.Information(&num_residuals, &jacobian).ok());
-    ASSERT_TRUE(jacobian.has_value());
-    const StatusOr<Eigen::MatrixXd> own = problem.Jacobian();
-    ASSERT_TRUE(own.ok());
-    Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(jacobian->num_rows, jacobian->num_cols);
-    for (int row = 0; row < jacobian->num_rows; ++row)
-      for (int a = jacobian->rows[row]; a < jacobian->rows[row + 1]; ++a)
-        dense(row, jacobian->cols[a]) = jacobian->values[a];
-    EXPECT_EQ(dense, *own);
-    const StatusOr<Observability> given =
-        AnalyzeObservability(problem, s, {}, std::move(*jacobian));
-    const StatusOr<Observability> evaluated = AnalyzeObservability(problem, s);
-    ASSERT_TRUE(given.ok() && evaluated.ok());
-    // One rotation axis: rank 8 without the prior, 9 with it.
-    EXPECT_EQ(given->rank, prior ? 9 : 8);
-    EXPECT_EQ(given->rank, evaluated->rank);
-    EXPECT_EQ(given->scaled_singular_values, evaluated->scaled_singular_values);
-    EXPECT_EQ(given->null_space, evaluated->null_space);
-    EXPECT_EQ(given->unobservable, evaluated->unobservable);
-  }
-}
-
 TEST(ObservabilityTest, PivotLeavesTheSensorRotationAboutThePivotPoint) {
   Session s = Skeleton(0.01);
   const Eigen::Vector3d pivot(3.0, -2.0, 40.0);
