@@ -3,6 +3,11 @@ include(GoogleTest)
 
 # One test program per tests/*_test.cc, linked against every library.
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+if(BEAMCAL_SANITIZE OR BEAMCAL_FUZZ)
+  set(sanitized ON)
+else()
+  set(sanitized OFF)
+endif()
 foreach(source ${test_sources})
   get_filename_component(name ${source} NAME_WE)
   if(name MATCHES "_accuracy_test$" AND NOT BEAMCAL_BUILD_ACCURACY_TESTS)
@@ -10,10 +15,14 @@ foreach(source ${test_sources})
   endif()
   add_executable(${name} ${source})
   # The tests' own code runs little of the arithmetic (the libraries keep
-  # -O3): -O1 compiles it 25-30% faster. IEEE arithmetic without contraction
+  # -O3): -O1 compiles it 25-30% faster. Under the sanitizers (clang, ASan +
+  # UBSan) -O0: a test's compile takes a half to a third of -O1's
+  # (joint_estimator_test 20.3 -> 10.6 s, run_test 15.9 -> 5.4 s of CPU), and
+  # ASan finds the same errors. IEEE arithmetic without contraction
   # (-std=c++17) gives the same numbers at every level.
+  set(test_optimization $<IF:$<BOOL:${sanitized}>,-O0,-O1>)
   target_compile_options(${name} PRIVATE
-    $<$<OR:$<CONFIG:Release>,$<CONFIG:RelWithDebInfo>>:-O1>)
+    $<$<OR:$<CONFIG:Release>,$<CONFIG:RelWithDebInfo>>:${test_optimization}>)
   target_link_libraries(${name} PRIVATE beamcal_test_support GTest::gtest GTest::gtest_main
                         beamcal_warnings)
   # Test programs find the data and the beamcal program without environment,
