@@ -1,9 +1,12 @@
 #include "estimator/motion_analysis.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <tuple>
 #include <utility>
 
 #include "core/geometry.h"
@@ -20,9 +23,26 @@ Status MotionOptions::Check() const {
       .Greater("vertical_deg", vertical_deg, 0.0);
 }
 
+namespace {
+
+// The rotation b a^T as a rotation vector (radians): LogSO3 of its matrix,
+// the values the analysis reports, or (`fast`) from the quaternion itself,
+// 2 atan2(|v|, |w|) times sign(w) v / |v|, without the matrix and its
+// conversion back: equal to round-off (1e-15 rad), for the arc search's
+// comparisons of every pose with every other.
+Eigen::Vector3d RotationBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
+                                bool fast) {
+  const Eigen::Quaterniond q = b * a.conjugate();
+  if (!fast) return LogSO3(q.toRotationMatrix());
+  const Eigen::AngleAxisd r(q);
+  return r.angle() * r.axis();
+}
+
+}  // namespace
+
 void RelativeRotation(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b,
                       Eigen::Vector3d* axis, double* angle_deg) {
-  const Eigen::Vector3d v = LogSO3((b * a.conjugate()).toRotationMatrix());
+  const Eigen::Vector3d v = RotationBetween(a, b, /*fast=*/false);
   const double angle = v.norm();
   *angle_deg = angle * kRadToDeg;
   *axis = angle > 0.0 ? Eigen::Vector3d(v / angle) : Eigen::Vector3d::UnitZ();
@@ -34,8 +54,8 @@ namespace {
 // whose first member is within the tolerance, as a scan over all groups
 // would, but through a hash grid of cell size `cell` over `key(item)` (the
 // neighbouring cells hold every group within reach): linear, not quadratic,
-// in the number of observations. `keys(item)` may give several points (a
-// quaternion and its negative); `near(a, b)` is the exact test.
+// in the number of observations. `keys(item)` gives a std::array of one or
+// more points (a quaternion and its negative); `near(a, b)` is the exact test.
 template <int N, typename Keys, typename Near>
 std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys,
                                           Near near) {
@@ -53,8 +73,11 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
   // cost 10 us per pose in cache misses. A bit never misses an occupied
   // pair, and a group counts only with its leader's cell among the 3^N
   // neighbours: the groups are those of the scan over the 3^N cells.
-  size_t num_slots = 16;
-  while (num_slots < 2 * items.size()) num_slots *= 2;
+  // A few items (an arc search's) are matched by a scan over the groups with
+  // the same test: no table to set up.
+  const bool scan = items.size() <= 32;
+  size_t num_slots = scan ? 0 : 16;
+  while (num_slots > 0 && num_slots < 2 * items.size()) num_slots *= 2;
   struct Slot {
     Cell cell;
     int head = -1;  // Its last group; -1: an empty slot.
@@ -70,10 +93,14 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     for (size_t i = h & (num_slots - 1);; i = (i + 1) & (num_slots - 1))
       if (slots[i].head < 0 || slots[i].cell == c) return slots[i];
   };
-  std::vector<std::vector<int>> groups;
-  // Per group: its first member, its cell, the previous group in its pair.
-  std::vector<int> leader, next_in_pair;
+  // Per item its group; per group its first member, its cell, the previous
+  // group in its pair.
+  std::vector<int> group_of, leader, next_in_pair;
   std::vector<Cell> leader_cell;
+  group_of.reserve(items.size());
+  leader.reserve(items.size());
+  next_in_pair.reserve(scan ? 0 : items.size());
+  leader_cell.reserve(items.size());
   auto pair_of = [](Cell c) {
     for (long long& v : c) v = v >= 0 ? v / 2 : -((1 - v) / 2);  // floor(v / 2).
     return c;
@@ -92,12 +119,38 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     }
     return c;
   };
+  // The range of the leaders' cells on each axis: a key whose neighbouring
+  // cells are all outside it has no group in reach and is not looked up (most
+  // negated quaternions and axes: the points of a session are on one side).
+  Cell lowest, highest;
+  lowest.fill(std::numeric_limits<long long>::max());
+  highest.fill(std::numeric_limits<long long>::min());
   constexpr int kPairs = 1 << N;
+  auto neighbour = [&](int g, const Cell& center) {
+    bool near_cell = true;
+    for (int d = 0; d < N; ++d)
+      near_cell =
+          near_cell && leader_cell[g][d] >= center[d] - 1 && leader_cell[g][d] <= center[d] + 1;
+    return near_cell;
+  };
   for (int item : items) {
     int found = -1;
     const auto item_keys = keys(item);
-    for (const Eigen::Matrix<double, N, 1>& x : item_keys) {
-      const Cell center = cell_of(x);
+    std::array<Cell, std::tuple_size<decltype(item_keys)>::value> centers;
+    for (size_t k = 0; k < centers.size(); ++k) centers[k] = cell_of(item_keys[k]);
+    if (scan) {
+      for (int g = 0; found < 0 && g < static_cast<int>(leader.size()); ++g) {
+        bool in_reach = false;
+        for (const Cell& center : centers) in_reach = in_reach || neighbour(g, center);
+        if (in_reach && near(leader[g], item)) found = g;
+      }
+    }
+    for (size_t k = 0; !scan && k < centers.size(); ++k) {
+      const Cell& center = centers[k];
+      bool in_reach = true;
+      for (int d = 0; d < N; ++d)
+        in_reach = in_reach && center[d] + 1 >= lowest[d] && center[d] - 1 <= highest[d];
+      if (!in_reach) continue;
       // The pairs of cells center - 1 .. center + 1 (two per axis).
       Cell low = center, p;
       for (long long& v : low) --v;
@@ -109,22 +162,23 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
         if (!(occupied[word] & mask)) continue;
         for (int g = slot_of(p, h).head; g >= 0; g = next_in_pair[g]) {
           if (found >= 0 && g > found) continue;
-          bool neighbour = true;
-          for (int d = 0; d < N; ++d)
-            neighbour = neighbour && leader_cell[g][d] >= center[d] - 1 &&
-                        leader_cell[g][d] <= center[d] + 1;
-          if (neighbour && near(leader[g], item)) found = g;
+          if (neighbour(g, center) && near(leader[g], item)) found = g;
         }
       }
     }
     if (found >= 0) {
-      groups[found].push_back(item);
+      group_of.push_back(found);
       continue;
     }
-    const int g = static_cast<int>(groups.size());
-    groups.push_back({item});
+    const int g = static_cast<int>(leader.size());
+    group_of.push_back(g);
     leader.push_back(item);
-    leader_cell.push_back(cell_of(item_keys.front()));
+    leader_cell.push_back(centers.front());
+    if (scan) continue;
+    for (int d = 0; d < N; ++d) {
+      lowest[d] = std::min(lowest[d], leader_cell.back()[d]);
+      highest[d] = std::max(highest[d], leader_cell.back()[d]);
+    }
     const Cell p = pair_of(leader_cell.back());
     const uint64_t h = hash(p);
     Slot& slot = slot_of(p, h);
@@ -134,13 +188,19 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     const auto [word, mask] = bit(h);
     occupied[word] |= mask;
   }
+  // The groups, each allocated once at its size.
+  std::vector<int> size(leader.size(), 0);
+  for (int g : group_of) ++size[g];
+  std::vector<std::vector<int>> groups(leader.size());
+  for (size_t g = 0; g < groups.size(); ++g) groups[g].reserve(size[g]);
+  for (size_t k = 0; k < items.size(); ++k) groups[group_of[k]].push_back(items[k]);
   return groups;
 }
 
 std::vector<std::vector<int>> GroupByPosition(const Session& session, const std::vector<int>& items,
                                               double tol_mm) {
   auto position = [&](int i) {
-    return std::vector<Eigen::Vector3d>{session.observations[i].base_from_flange.translation};
+    return std::array<Eigen::Vector3d, 1>{session.observations[i].base_from_flange.translation};
   };
   return GroupWithin<3>(items, tol_mm, position, [&](int a, int b) {
     return (session.observations[a].base_from_flange.translation -
@@ -156,7 +216,7 @@ std::vector<std::vector<int>> GroupByOrientation(const Session& session,
   auto quaternions = [&](int i) {
     const Eigen::Vector4d q =
         session.observations[i].base_from_flange.rotation.normalized().coeffs();
-    return std::vector<Eigen::Vector4d>{q, -q};
+    return std::array<Eigen::Vector4d, 2>{q, -q};
   };
   const double chord = 2.0 * std::sin(0.25 * tol_deg * kDegToRad);
   return GroupWithin<4>(items, chord, quaternions, [&](int a, int b) {
@@ -181,74 +241,124 @@ bool SameAxis(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tol_deg
   return std::abs(a.dot(b)) >= std::cos(tol_deg * kDegToRad);
 }
 
-// One arc candidate: the observations at one flange position that rotate
-// about one axis relative to `reference` (or repeat its pose).
-struct ArcCandidate {
-  std::vector<int> members;
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
-  int distinct = 0;  // Distinct orientations.
+// Fast rotations differ from LogSO3's by round-off, far below this (in
+// degrees, and in the cosine of the angle between two axes): a comparison
+// of fast values closer than this to its threshold could go the other way,
+// one further away goes the same way with either.
+constexpr double kCloseCall = 1e-9;
+
+// The observations at one flange position grouped by their rotation from a
+// reference: repeats of its pose, and groups sharing an axis (within
+// same_axis_deg of the group's representative, the axis of its largest
+// rotation, the best determined one). Kept across references: no
+// allocations per reference.
+struct RotationGroups {
+  struct Group {
+    Eigen::Vector3d axis;  // z >= 0.
+    double largest_deg;
+    int largest;  // Index into `members` of its largest rotation.
+    int size;
+    int distinct;  // Distinct orientations among it and the reference.
+  };
+  std::vector<int> members;                // The observations but the reference.
+  std::vector<Eigen::Vector3d> rotations;  // From the reference (radians).
+  std::vector<int> group;                  // Per member: -1, a repeat.
+  std::vector<Group> groups;
+  std::vector<int> by_group;  // Scratch: members in order of group.
+  std::vector<double> angles;
 };
 
-ArcCandidate BestArcFrom(const Session& session, int reference, const std::vector<int>& pool,
-                         const MotionOptions& options) {
+// Groups the rotations from `reference` to the other observations of
+// `cluster`, with LogSO3's rotations (`fast` false) or with the fast ones
+// (RotationBetween), near ties of two angles decided by LogSO3's; then
+// returns whether a decision was within kCloseCall of its threshold: if not,
+// every decision (which observations repeat the reference, which share an
+// axis, which member's axis stands for its group, how many are distinct) is
+// the one LogSO3's rotations give.
+bool GroupRotationsFrom(const Session& session, int reference, const std::vector<int>& cluster,
+                        const MotionOptions& options, bool fast, RotationGroups* out) {
   const Eigen::Quaterniond& q0 = session.observations[reference].base_from_flange.rotation;
-  std::vector<int> repeated;
-  // Groups of members sharing an axis; the representative axis is that of
-  // the group's largest rotation (the best determined one).
-  struct Group {
-    Eigen::Vector3d axis;
-    double largest_deg;
-    std::vector<int> members;
+  bool close = false;
+  auto compare = [&](double a, double threshold) {
+    close = close || std::abs(a - threshold) <= kCloseCall;
+    return a;
   };
-  std::vector<Group> groups;
-  // Each member's rotation vector from q0, kept for the angles below (the
-  // same expression as RelativeRotation's, computed once).
-  std::vector<Eigen::Vector3d> rotation(session.observations.size());
+  RotationGroups& r = *out;
+  auto exact_angle = [&](int k) {
+    return RotationBetween(q0, session.observations[r.members[k]].base_from_flange.rotation,
+                           /*fast=*/false)
+               .norm() *
+           kRadToDeg;
+  };
+  r.members.clear();
+  r.rotations.clear();
+  r.group.clear();
+  r.groups.clear();
   const double cos_same_axis = std::cos(options.same_axis_deg * kDegToRad);
-  for (int i : pool) {
-    const Eigen::Vector3d& v = rotation[i] = LogSO3(
-        (session.observations[i].base_from_flange.rotation * q0.conjugate()).toRotationMatrix());
+  for (int i : cluster) {
+    if (i == reference) continue;
+    const int k = static_cast<int>(r.members.size());
+    r.members.push_back(i);
+    const Eigen::Vector3d v =
+        RotationBetween(q0, session.observations[i].base_from_flange.rotation, fast);
+    r.rotations.push_back(v);
     const double norm = v.norm();
     const double angle = norm * kRadToDeg;
     Eigen::Vector3d axis = norm > 0.0 ? Eigen::Vector3d(v / norm) : Eigen::Vector3d::UnitZ();
-    if (angle <= options.same_orientation_deg) {
-      repeated.push_back(i);
+    if (compare(angle, options.same_orientation_deg) <= options.same_orientation_deg) {
+      r.group.push_back(-1);
       continue;
     }
     if (axis.z() < 0.0) axis = -axis;
-    bool placed = false;
-    for (Group& g : groups) {
-      if (std::abs(g.axis.dot(axis)) >= cos_same_axis) {  // SameAxis.
-        g.members.push_back(i);
-        if (angle > g.largest_deg) {
-          g.largest_deg = angle;
-          g.axis = axis;
+    int placed = -1;
+    for (size_t g = 0; g < r.groups.size() && placed < 0; ++g) {
+      RotationGroups::Group& group = r.groups[g];
+      if (compare(std::abs(group.axis.dot(axis)), cos_same_axis) >= cos_same_axis) {  // SameAxis.
+        placed = static_cast<int>(g);
+        ++group.size;
+        bool larger = angle > group.largest_deg;
+        // A near tie (the two ends of an arc about its middle): decided as
+        // LogSO3's angles decide it.
+        if (fast && std::abs(angle - group.largest_deg) <= kCloseCall)
+          larger = exact_angle(k) > exact_angle(group.largest);
+        if (larger) {
+          group.largest_deg = angle;
+          group.largest = k;
+          group.axis = axis;
         }
-        placed = true;
-        break;
       }
     }
-    if (!placed) groups.push_back(Group{axis, angle, {i}});
+    if (placed < 0) {
+      placed = static_cast<int>(r.groups.size());
+      r.groups.push_back({axis, angle, k, 1, 0});
+    }
+    r.group.push_back(placed);
   }
 
-  ArcCandidate best;
-  for (const Group& g : groups) {
-    // Distinct orientations among the group, by signed angle about its axis.
-    std::vector<double> angles{0.0};
-    angles.reserve(g.members.size() + 1);
-    for (int i : g.members) angles.push_back(rotation[i].dot(g.axis) * kRadToDeg);
-    std::sort(angles.begin(), angles.end());
-    int distinct = 1;
-    for (size_t k = 1; k < angles.size(); ++k)
-      if (angles[k] - angles[k - 1] > options.same_orientation_deg) ++distinct;
-    if (distinct > best.distinct) {
-      best.distinct = distinct;
-      best.axis = g.axis;
-      best.members = repeated;
-      best.members.insert(best.members.end(), g.members.begin(), g.members.end());
+  // Distinct orientations among each group, by signed angle about its axis:
+  // the members in order of group (a counting sort), then each group's angles.
+  std::vector<int>& by_group = r.by_group;
+  by_group.assign(r.members.size(), 0);
+  std::vector<int> start(r.groups.size() + 1, 0);
+  for (int g : r.group)
+    if (g >= 0) ++start[g + 1];
+  for (size_t g = 0; g < r.groups.size(); ++g) start[g + 1] += start[g];
+  for (size_t k = 0; k < r.members.size(); ++k)
+    if (r.group[k] >= 0) by_group[start[r.group[k]]++] = static_cast<int>(k);
+  int begin = 0;
+  for (RotationGroups::Group& g : r.groups) {
+    r.angles.assign(1, 0.0);
+    for (int j = begin; j < begin + g.size; ++j)
+      r.angles.push_back(r.rotations[by_group[j]].dot(g.axis) * kRadToDeg);
+    begin += g.size;
+    std::sort(r.angles.begin(), r.angles.end());
+    g.distinct = 1;
+    for (size_t k = 1; k < r.angles.size(); ++k) {
+      const double step = r.angles[k] - r.angles[k - 1];
+      if (compare(step, options.same_orientation_deg) > options.same_orientation_deg) ++g.distinct;
     }
   }
-  return best;
+  return close;
 }
 
 // Arcs among the observations of one tool: cluster by flange position; within
@@ -261,43 +371,55 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
       GroupByPosition(session, obs, options.same_position_mm);
 
   std::vector<Arc> arcs;
+  RotationGroups groups;
   for (const std::vector<int>& cluster : clusters) {
     // No copy of a cluster too small for an arc (most of a large session's).
     if (cluster.size() < 3) continue;
     std::vector<int> remaining = cluster;
     while (remaining.size() >= 3) {
-      ArcCandidate best;
-      int best_reference = -1;
+      // The best candidate: the first reference and group with the most
+      // distinct orientations. Its members: the reference's repeats, then
+      // the group's, in session order.
+      int best_distinct = 0, best_reference = -1, axis_member = -1;
+      std::vector<int> members;
       // Repeats of one orientation give the same candidate: one reference
       // per distinct orientation.
       std::vector<int> references;
       for (const auto& g : GroupByOrientation(session, remaining, options.same_orientation_deg))
         if (references.size() < kMaxArcReferences) references.push_back(g.front());
       for (int r : references) {
-        std::vector<int> pool;
-        pool.reserve(remaining.size());
-        for (int i : remaining)
-          if (i != r) pool.push_back(i);
-        ArcCandidate c = BestArcFrom(session, r, pool, options);
-        if (c.distinct > best.distinct) {
-          best = c;
+        // The fast rotations decide, unless a decision was too close to
+        // call with them.
+        if (GroupRotationsFrom(session, r, remaining, options, /*fast=*/true, &groups))
+          GroupRotationsFrom(session, r, remaining, options, /*fast=*/false, &groups);
+        for (size_t g = 0; g < groups.groups.size(); ++g) {
+          if (groups.groups[g].distinct <= best_distinct) continue;
+          best_distinct = groups.groups[g].distinct;
           best_reference = r;
+          axis_member = groups.members[groups.groups[g].largest];
+          members.clear();
+          for (int wanted : {-1, static_cast<int>(g)})
+            for (size_t k = 0; k < groups.members.size(); ++k)
+              if (groups.group[k] == wanted) members.push_back(groups.members[k]);
         }
       }
-      if (best.distinct < 3) break;
-      best.members.push_back(best_reference);
+      if (best_distinct < 3) break;
+      members.push_back(best_reference);
 
+      // The arc's axis and angles from LogSO3's rotations.
       const Eigen::Quaterniond& q0 = session.observations[best_reference].base_from_flange.rotation;
+      auto rotation = [&](int i) {
+        return RotationBetween(q0, session.observations[i].base_from_flange.rotation,
+                               /*fast=*/false);
+      };
+      const Eigen::Vector3d axis_rotation = rotation(axis_member);
+      Eigen::Vector3d axis = axis_rotation / axis_rotation.norm();
+      if (axis.z() < 0.0) axis = -axis;
       std::vector<std::pair<double, int>> by_angle;
-      for (int i : best.members) {
-        const Eigen::Vector3d v =
-            LogSO3((session.observations[i].base_from_flange.rotation * q0.conjugate())
-                       .toRotationMatrix());
-        by_angle.emplace_back(v.dot(best.axis) * kRadToDeg, i);
-      }
+      for (int i : members) by_angle.emplace_back(rotation(i).dot(axis) * kRadToDeg, i);
       std::sort(by_angle.begin(), by_angle.end());
       Arc arc;
-      arc.axis_in_base = best.axis;
+      arc.axis_in_base = axis;
       arc.flange_position = session.observations[best_reference].base_from_flange.translation;
       const double first = by_angle.front().first;
       for (const auto& [angle, i] : by_angle) {
@@ -305,13 +427,12 @@ std::vector<Arc> FindArcs(const Session& session, const std::vector<int>& obs,
         arc.angles_deg.push_back(angle - first);
       }
       arc.span_deg = by_angle.back().first - first;
-      arc.vertical = SameAxis(best.axis, Eigen::Vector3d::UnitZ(), options.vertical_deg);
+      arc.vertical = SameAxis(axis, Eigen::Vector3d::UnitZ(), options.vertical_deg);
       arcs.push_back(arc);
 
       std::vector<int> rest;
       for (int i : remaining)
-        if (std::find(best.members.begin(), best.members.end(), i) == best.members.end())
-          rest.push_back(i);
+        if (std::find(members.begin(), members.end(), i) == members.end()) rest.push_back(i);
       remaining = rest;
     }
   }
@@ -434,7 +555,7 @@ void AnalyzeRotations(const Session& session, const MotionOptions& options,
     const auto axis_groups = GroupWithin<3>(
         rotated, 2.0 * std::sin(0.5 * options.same_axis_deg * kDegToRad),
         [&](int g) {
-          return std::vector<Eigen::Vector3d>{axes[g], -axes[g]};
+          return std::array<Eigen::Vector3d, 2>{axes[g], -axes[g]};
         },
         [&](int a, int b) { return SameAxis(axes[a], axes[b], options.same_axis_deg); });
     for (const auto& group : axis_groups) {
