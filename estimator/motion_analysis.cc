@@ -55,60 +55,76 @@ namespace {
 // would, but through a hash grid of cell size `cell` over `key(item)` (the
 // neighbouring cells hold every group within reach): linear, not quadratic,
 // in the number of observations. `keys(item)` gives a std::array of one or
-// more points (a quaternion and its negative); `near(a, b)` is the exact test.
+// more points (a quaternion and its negative); `near(a, a_key, b)`, with
+// a_key a's first key, is the exact test, and implies that a key of b is
+// within `cell` (up to round-off) of a_key: the groups' first keys, kept with
+// their cells, rule out most candidates without it.
 template <int N, typename Keys, typename Near>
 std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double cell, Keys keys,
                                           Near near) {
   using Cell = std::array<long long, N>;
+  using Key = Eigen::Matrix<double, N, 1>;
   auto hash = [](const Cell& c) {
     uint64_t h = 1469598103934665603ull;
     for (long long v : c) h = (h ^ static_cast<uint64_t>(v)) * 1099511628211ull;
     return h ^ (h >> 29);
   };
   // The grid as an open-addressing table (cells inline, a power of two at
-  // most half full) of pairs of cells (2^N pairs cover the 3^N neighbours)
-  // with each pair's groups chained through `next_in_pair`, and the occupied
-  // pairs' hashes as bits (16 per item: in cache), which skip most, empty: at
-  // 100,000 poses a node-based map of the cells themselves made the grouping
-  // cost 10 us per pose in cache misses. A bit never misses an occupied
-  // pair, and a group counts only with its leader's cell among the 3^N
-  // neighbours: the groups are those of the scan over the 3^N cells.
-  // A few items (an arc search's) are matched by a scan over the groups with
-  // the same test: no table to set up.
-  const bool scan = items.size() <= 32;
-  size_t num_slots = scan ? 0 : 16;
-  while (num_slots > 0 && num_slots < 2 * items.size()) num_slots *= 2;
+  // most half full, sized when the groups outgrow it) of pairs of cells (2^N
+  // pairs cover the 3^N neighbours) with each pair's groups chained through
+  // `next_in_pair`, and the occupied pairs as bits (16 or more per group),
+  // which skip most, empty: at 100,000 poses a node-based map of the cells
+  // themselves made the grouping cost 10 us per pose in cache misses. A bit
+  // never misses an occupied pair, and a group counts only with its
+  // leader's cell among the 3^N neighbours: the groups are those of the scan
+  // over the 3^N cells.
   struct Slot {
     Cell cell;
     int head = -1;  // Its last group; -1: an empty slot.
   };
-  std::vector<Slot> slots(num_slots);
-  const size_t num_bits = 8 * num_slots;
-  std::vector<uint64_t> occupied(num_bits / 64, 0);
+  std::vector<Slot> slots;
+  std::vector<uint64_t> occupied;
   auto bit = [&](uint64_t h) {
-    const size_t b = h & (num_bits - 1);
+    const size_t b = h & (64 * occupied.size() - 1);
     return std::make_pair(b / 64, uint64_t{1} << (b % 64));
   };
   auto slot_of = [&](const Cell& c, uint64_t h) -> Slot& {
-    for (size_t i = h & (num_slots - 1);; i = (i + 1) & (num_slots - 1))
+    for (size_t i = h & (slots.size() - 1);; i = (i + 1) & (slots.size() - 1))
       if (slots[i].head < 0 || slots[i].cell == c) return slots[i];
   };
-  // Per item its group; per group its first member, its cell, the previous
-  // group in its pair.
-  std::vector<int> group_of, leader, next_in_pair;
-  std::vector<Cell> leader_cell;
+  // Per item its group; per group its first member with its first key and
+  // cell, and the previous group in its pair, together: one cache miss per
+  // group looked at.
+  struct Leader {
+    Cell cell;
+    Key key;
+    int item;
+    int next_in_pair = -1;
+  };
+  std::vector<int> group_of;
+  std::vector<Leader> leader;
   group_of.reserve(items.size());
-  leader.reserve(items.size());
-  next_in_pair.reserve(scan ? 0 : items.size());
-  leader_cell.reserve(items.size());
   auto pair_of = [](Cell c) {
     for (long long& v : c) v = v >= 0 ? v / 2 : -((1 - v) / 2);  // floor(v / 2).
     return c;
   };
+  auto insert = [&](int g) {
+    const Cell p = pair_of(leader[g].cell);
+    const uint64_t h = hash(p);
+    Slot& slot = slot_of(p, h);
+    slot.cell = p;
+    leader[g].next_in_pair = slot.head;
+    slot.head = g;
+    const auto [word, mask] = bit(h);
+    occupied[word] |= mask;
+  };
+  // A few items (an arc search's) are matched by a scan over the groups with
+  // the same test: no table to set up.
+  const bool scan = items.size() <= 32;
   // Cell indices are clamped (NaN to the low end) so that the conversion is
   // defined for any input; far-out points then share a cell, and the exact
   // test still decides.
-  auto cell_of = [&](const Eigen::Matrix<double, N, 1>& x) {
+  auto cell_of = [&](const Key& x) {
     constexpr double kLimit = 1e15;
     Cell c;
     for (int d = 0; d < N; ++d) {
@@ -125,24 +141,33 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
   Cell lowest, highest;
   lowest.fill(std::numeric_limits<long long>::max());
   highest.fill(std::numeric_limits<long long>::min());
-  constexpr int kPairs = 1 << N;
   auto neighbour = [&](int g, const Cell& center) {
     bool near_cell = true;
     for (int d = 0; d < N; ++d)
       near_cell =
-          near_cell && leader_cell[g][d] >= center[d] - 1 && leader_cell[g][d] <= center[d] + 1;
+          near_cell && leader[g].cell[d] >= center[d] - 1 && leader[g].cell[d] <= center[d] + 1;
     return near_cell;
   };
+  // Looser than `near` implies, by more than round-off.
+  const double limit = cell * (1.0 + 1e-6);
+  const double limit_squared = limit * limit + 1e-12;
+  constexpr int kPairs = 1 << N;
   for (int item : items) {
     int found = -1;
     const auto item_keys = keys(item);
     std::array<Cell, std::tuple_size<decltype(item_keys)>::value> centers;
     for (size_t k = 0; k < centers.size(); ++k) centers[k] = cell_of(item_keys[k]);
+    auto candidate = [&](int g) {
+      bool close = false;
+      for (const Key& x : item_keys)
+        close = close || (x - leader[g].key).squaredNorm() <= limit_squared;
+      return close && near(leader[g].item, leader[g].key, item);
+    };
     if (scan) {
       for (int g = 0; found < 0 && g < static_cast<int>(leader.size()); ++g) {
         bool in_reach = false;
         for (const Cell& center : centers) in_reach = in_reach || neighbour(g, center);
-        if (in_reach && near(leader[g], item)) found = g;
+        if (in_reach && candidate(g)) found = g;
       }
     }
     for (size_t k = 0; !scan && k < centers.size(); ++k) {
@@ -160,9 +185,9 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
         const uint64_t h = hash(p);
         const auto [word, mask] = bit(h);
         if (!(occupied[word] & mask)) continue;
-        for (int g = slot_of(p, h).head; g >= 0; g = next_in_pair[g]) {
+        for (int g = slot_of(p, h).head; g >= 0; g = leader[g].next_in_pair) {
           if (found >= 0 && g > found) continue;
-          if (neighbour(g, center) && near(leader[g], item)) found = g;
+          if (neighbour(g, center) && candidate(g)) found = g;
         }
       }
     }
@@ -172,21 +197,23 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
     }
     const int g = static_cast<int>(leader.size());
     group_of.push_back(g);
-    leader.push_back(item);
-    leader_cell.push_back(centers.front());
+    leader.push_back({centers.front(), item_keys.front(), item});
     if (scan) continue;
     for (int d = 0; d < N; ++d) {
-      lowest[d] = std::min(lowest[d], leader_cell.back()[d]);
-      highest[d] = std::max(highest[d], leader_cell.back()[d]);
+      lowest[d] = std::min(lowest[d], centers.front()[d]);
+      highest[d] = std::max(highest[d], centers.front()[d]);
     }
-    const Cell p = pair_of(leader_cell.back());
-    const uint64_t h = hash(p);
-    Slot& slot = slot_of(p, h);
-    slot.cell = p;
-    next_in_pair.push_back(slot.head);
-    slot.head = g;
-    const auto [word, mask] = bit(h);
-    occupied[word] |= mask;
+    if (2 * leader.size() > slots.size()) {
+      // The table for 1/16 of the items as groups (the axes of a large
+      // session's rotations are a few groups: a table in cache), else for
+      // all: one rebuild at most.
+      size_t num_slots = 64;
+      while (num_slots < (slots.empty() ? 2 * items.size() / 16 : 2 * items.size())) num_slots *= 2;
+      slots.assign(num_slots, Slot());
+      occupied.assign(8 * num_slots / 64, 0);
+      for (int h = 0; h < g; ++h) insert(h);
+    }
+    insert(g);
   }
   // The groups, each allocated once at its size.
   std::vector<int> size(leader.size(), 0);
@@ -202,10 +229,8 @@ std::vector<std::vector<int>> GroupByPosition(const Session& session, const std:
   auto position = [&](int i) {
     return std::array<Eigen::Vector3d, 1>{session.observations[i].base_from_flange.translation};
   };
-  return GroupWithin<3>(items, tol_mm, position, [&](int a, int b) {
-    return (session.observations[a].base_from_flange.translation -
-            session.observations[b].base_from_flange.translation)
-               .norm() <= tol_mm;
+  return GroupWithin<3>(items, tol_mm, position, [&](int, const Eigen::Vector3d& a, int b) {
+    return (a - session.observations[b].base_from_flange.translation).norm() <= tol_mm;
   });
 }
 
@@ -219,7 +244,7 @@ std::vector<std::vector<int>> GroupByOrientation(const Session& session,
     return std::array<Eigen::Vector4d, 2>{q, -q};
   };
   const double chord = 2.0 * std::sin(0.25 * tol_deg * kDegToRad);
-  return GroupWithin<4>(items, chord, quaternions, [&](int a, int b) {
+  return GroupWithin<4>(items, chord, quaternions, [&](int a, const Eigen::Vector4d&, int b) {
     // Quaternions further apart than the chord (by more than round-off)
     // are of rotations beyond the tolerance: no need of the exact angle.
     const Eigen::Vector4d qa =
@@ -552,12 +577,15 @@ void AnalyzeRotations(const Session& session, const MotionOptions& options,
       if (axis.z() < 0.0 || (axis.z() == 0.0 && axis.x() + axis.y() < 0.0)) axis = -axis;
       rotated.push_back(static_cast<int>(g));
     }
+    const double cos_same_axis = std::cos(options.same_axis_deg * kDegToRad);
     const auto axis_groups = GroupWithin<3>(
         rotated, 2.0 * std::sin(0.5 * options.same_axis_deg * kDegToRad),
         [&](int g) {
           return std::array<Eigen::Vector3d, 2>{axes[g], -axes[g]};
         },
-        [&](int a, int b) { return SameAxis(axes[a], axes[b], options.same_axis_deg); });
+        [&](int, const Eigen::Vector3d& a, int b) {
+          return std::abs(a.dot(axes[b])) >= cos_same_axis;  // SameAxis.
+        });
     for (const auto& group : axis_groups) {
       m.rotation_axes.push_back(axes[group.front()]);
       double largest = 0.0;
