@@ -104,6 +104,7 @@ std::vector<std::vector<int>> GroupWithin(const std::vector<int>& items, double 
   std::vector<int> group_of;
   std::vector<Leader> leader;
   group_of.reserve(items.size());
+  leader.reserve(items.size());
   auto pair_of = [](Cell c) {
     for (long long& v : c) v = v >= 0 ? v / 2 : -((1 - v) / 2);  // floor(v / 2).
     return c;
