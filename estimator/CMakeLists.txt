@@ -13,6 +13,7 @@ beamcal_add_library(estimator
     fixed_beam_classic.cc
     estimate.cc
     joint_estimator.cc
+    joint_estimator_edge_stages.cc
     joint_estimator_stages.cc
     linear_initializer.cc
     motion_analysis.cc

@@ -412,6 +412,27 @@ std::vector<int> StayLengths(const Session& session);
 // complement), so that the information is that of the columns before them.
 Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nuisance_begin = -1);
 
+// The information J^T J of Jacobian rows as CalibrationProblem::VisitJacobian
+// hands them, without robot shifts: Information()'s sums, for a caller that
+// reduces the same rows otherwise too (the final analysis: one evaluation of
+// the Jacobian for the information and the observability).
+class InformationSum {
+ public:
+  explicit InformationSum(int num_tangent)
+      : information_(Eigen::MatrixXd::Zero(num_tangent, num_tangent)) {}
+  // A block's `size` rows of `width` values in the columns `cols`.
+  void Add(int size, int width, const int* cols, const double* values);
+  int num_rows() const { return num_rows_; }
+  // The information; fails as Information() where it is not finite.
+  StatusOr<Eigen::MatrixXd> Take();
+  // That failure.
+  static Status NotFinite();
+
+ private:
+  Eigen::MatrixXd information_;
+  int num_rows_ = 0;
+};
+
 // The observations' measurement kinds as ProblemOptions would use them: true
 // where observation i contributes its edges.
 std::vector<bool> UsesEdges(const Session& session, MeasurementKind kind);

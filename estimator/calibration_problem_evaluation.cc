@@ -194,42 +194,50 @@ StatusOr<Eigen::MatrixXd> CalibrationProblem::Jacobian() {
 }
 
 StatusOr<Eigen::MatrixXd> CalibrationProblem::Information(int* num_residuals) {
-  const bool shifts = has_robot_shifts();
-  Eigen::MatrixXd information;
-  if (shifts) {
-    StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(shifts);
+  if (has_robot_shifts()) {
+    StatusOr<ceres::CRSMatrix> jacobian = EvaluateJacobian(true);
     if (!jacobian.ok()) return jacobian.status();
     // A shift's prior adds 3 rows and its u 3 unknowns: the measurements'
     // degrees of freedom are the rows without the priors'.
     const int num_shift_columns = jacobian->num_cols - num_tangent();
     if (num_residuals) *num_residuals = jacobian->num_rows - num_shift_columns;
-    information = InformationFromJacobian(*jacobian, num_tangent());
-  } else {
-    // Row by row as it is evaluated, the same sums in the same order as
-    // InformationFromJacobian's, without the matrix.
-    const int n = num_tangent();
-    information = Eigen::MatrixXd::Zero(n, n);
-    int rows = 0;
-    const Status visited = VisitJacobian(
-        false, [&](const Block*, int size, int width, const int* cols, const double* values) {
-          for (int r = 0; r < size; ++r) {
-            const double* row = values + r * width;
-            for (int a = 0; a < width; ++a) {
-              double* column = information.data() + static_cast<Eigen::Index>(cols[a]);
-              for (int b = 0; b < width; ++b)
-                column[static_cast<Eigen::Index>(cols[b]) * n] += row[a] * row[b];
-            }
-          }
-          rows += size;
-        });
-    if (!visited.ok()) return visited;
-    if (num_residuals) *num_residuals = rows;
+    Eigen::MatrixXd information = InformationFromJacobian(*jacobian, num_tangent());
+    if (!information.allFinite()) return InformationSum::NotFinite();
+    return information;
   }
-  if (!information.allFinite())
-    return Status::NotConverged(
-        "the information matrix is not finite at this estimate "
-        "(the data overflow the arithmetic)");
-  return information;
+  // Row by row as it is evaluated, without the matrix.
+  InformationSum sum(num_tangent());
+  const Status visited =
+      VisitJacobian(false, [&](const Block*, int size, int width, const int* cols,
+                               const double* values) { sum.Add(size, width, cols, values); });
+  if (!visited.ok()) return visited;
+  if (num_residuals) *num_residuals = sum.num_rows();
+  return sum.Take();
+}
+
+void InformationSum::Add(int size, int width, const int* cols, const double* values) {
+  // The same sums in the same order as InformationFromJacobian's.
+  const Eigen::Index n = information_.rows();
+  for (int r = 0; r < size; ++r) {
+    const double* row = values + r * width;
+    for (int a = 0; a < width; ++a) {
+      double* column = information_.data() + static_cast<Eigen::Index>(cols[a]);
+      for (int b = 0; b < width; ++b)
+        column[static_cast<Eigen::Index>(cols[b]) * n] += row[a] * row[b];
+    }
+  }
+  num_rows_ += size;
+}
+
+StatusOr<Eigen::MatrixXd> InformationSum::Take() {
+  if (!information_.allFinite()) return NotFinite();
+  return std::move(information_);
+}
+
+Status InformationSum::NotFinite() {
+  return Status::NotConverged(
+      "the information matrix is not finite at this estimate "
+      "(the data overflow the arithmetic)");
 }
 
 Eigen::MatrixXd InformationFromJacobian(const ceres::CRSMatrix& jacobian, int nuisance_begin) {

@@ -201,18 +201,30 @@ std::string Join(const std::vector<std::string>& parts, const std::string& sep) 
 Status Analyze(const Session& session, const JointEstimatorOptions& options,
                CalibrationProblem* problem, JointState* state) {
   JointEstimate& est = state->estimate;
-  // Two evaluations of the Jacobian, each reduced as it comes (J^T J, the
-  // observability's rows): a million measurements' Jacobian held for both
-  // was a fifth of the peak memory, and its evaluation costs less than
-  // holding it did.
-  StatusOr<Eigen::MatrixXd> evaluated = problem->Information(&state->num_residuals);
-  if (!evaluated.ok()) return evaluated.status();
-  state->information = std::move(*evaluated);
+  // One evaluation of the Jacobian, reduced as it comes to J^T J and to the
+  // observability's rows (a million measurements' Jacobian held was a fifth
+  // of the peak memory); with robot shifts the information is their Schur
+  // complement, from its own evaluation. Fails as Information() first.
+  const bool shifts = problem->has_robot_shifts();
+  StatusOr<Eigen::MatrixXd> information =
+      shifts ? problem->Information(&state->num_residuals) : Eigen::MatrixXd();
+  if (!information.ok()) return information.status();
+  InformationSum sum(problem->num_tangent());
+  CalibrationProblem::JacobianVisitor add;
+  if (!shifts)
+    add = [&sum](const CalibrationProblem::Block*, int size, int width, const int* cols,
+                 const double* values) { sum.Add(size, width, cols, values); };
+  StatusOr<Observability> observability =
+      AnalyzeObservability(*problem, session, options.observability, add);
+  if (!observability.ok()) return observability.status();
+  if (!shifts) {
+    information = sum.Take();
+    if (!information.ok()) return information.status();
+    state->num_residuals = sum.num_rows();
+  }
+  state->information = std::move(*information);
   const int dof = state->num_residuals - problem->num_tangent();
   est.variance_factor = dof > 0 ? 2.0 * est.summary.final_cost / dof : 1.0;
-  StatusOr<Observability> observability =
-      AnalyzeObservability(*problem, session, options.observability);
-  if (!observability.ok()) return observability.status();
   est.observability = std::move(*observability);
   return Status::Ok();
 }
@@ -472,42 +484,6 @@ Status InitializeJoint(const Session& session, const JointEstimatorOptions& opti
     initial->latency_ms = StartLatencyMs(session, options);
   est.initial = *initial;
   state->parameters = *initial;
-  return Status::Ok();
-}
-
-Status PrefitLocatedPoints(const Session&, const JointEstimatorOptions& options,
-                           JointState* state) {
-  if (!state->any_edges || !state->points) return Status::Ok();
-  ProblemOptions points_options = state->problem;
-  points_options.measurements = MeasurementKind::kPoints;
-  points_options.loss = LossType::kNone;
-  CalibrationProblem points(*state->points, state->parameters, points_options);
-  ceres::Solver::Summary summary;
-  JointEstimate prefit;
-  // A failed prefit leaves the start as it was: the edge fit may still find
-  // its way, and the outlier and fit checks catch it where it does not.
-  if (SolveRewhitened(options.solver, &points, &summary, &prefit).ok() &&
-      summary.termination_type == ceres::CONVERGENCE) {
-    state->parameters = points.Parameters();
-    state->estimate.iterations += prefit.iterations;
-    state->estimate.initialization += " + located points";
-  }
-  return Status::Ok();
-}
-
-Status DecideEdgeLag(const Session& session, const JointEstimatorOptions& options,
-                     JointState* state) {
-  // Not with an estimated radius: the layout keeps the radii last.
-  if (!state->any_edges || options.estimate_radius) return Status::Ok();
-  ProblemOptions with_lag = state->problem;
-  with_lag.estimate_edge_lag = true;
-  auto problem = std::make_unique<CalibrationProblem>(session, state->parameters, with_lag);
-  if (!problem->estimates_edge_lag()) return Status::Ok();
-  const StatusOr<Observability> observability =
-      AnalyzeObservability(*problem, session, options.observability);
-  if (!observability.ok()) return observability.status();
-  state->problem.estimate_edge_lag = observability->determined[problem->layout().EdgeLag()];
-  if (state->problem.estimate_edge_lag) state->next = std::move(problem);
   return Status::Ok();
 }
 

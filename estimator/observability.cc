@@ -208,11 +208,16 @@ class RowReducer {
  public:
   RowReducer(int n, int max_rows) : n_(n), max_rows_(std::max(max_rows, n)) {}
 
-  void Add(const Eigen::RowVectorXd& row) {
+  // A row expression (a template: a row of a column-major matrix as an
+  // Eigen::RowVectorXd argument was a heap copy per row).
+  template <typename Row>
+  void Add(const Eigen::MatrixBase<Row>& row) {
     ++num_rows_;
     if (!reduced_) {
-      dense_.push_back(row);
-      if (static_cast<int>(dense_.size()) > max_rows_) Reduce();
+      if (dense_rows_ == dense_.rows())
+        dense_.conservativeResize(std::max<Eigen::Index>(64, 2 * dense_.rows()), n_);
+      dense_.row(dense_rows_++) = row;
+      if (dense_rows_ > max_rows_) Reduce();
       return;
     }
     chunk_.row(chunk_rows_++) = row;
@@ -224,9 +229,7 @@ class RowReducer {
       Reduce();
       return r_;
     }
-    Eigen::MatrixXd all(dense_.size(), n_);
-    for (size_t i = 0; i < dense_.size(); ++i) all.row(i) = dense_[i];
-    return all;
+    return dense_.topRows(dense_rows_);
   }
   int num_rows() const { return num_rows_; }
 
@@ -238,8 +241,8 @@ class RowReducer {
     Eigen::MatrixXd stacked;
     if (!reduced_) {
       stacked = Rows();
-      dense_.clear();
-      dense_.shrink_to_fit();
+      dense_.resize(0, n_);
+      dense_rows_ = 0;
       reduced_ = true;
       chunk_.resize(kChunk, n_);
     } else {
@@ -255,7 +258,8 @@ class RowReducer {
   int n_, max_rows_;
   int num_rows_ = 0;
   bool reduced_ = false;
-  std::vector<Eigen::RowVectorXd> dense_;
+  Eigen::MatrixXd dense_;  // Its first dense_rows_ rows are the rows so far.
+  Eigen::Index dense_rows_ = 0;
   Eigen::MatrixXd r_, chunk_;
   int chunk_rows_ = 0;
 };
@@ -296,7 +300,8 @@ StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& 
 }  // namespace
 
 StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options) {
+                                             const ObservabilityOptions& options,
+                                             const CalibrationProblem::JacobianVisitor& also) {
   // The rows as they are evaluated: no Jacobian of a million measurements
   // held beside the problem.
   const int n = problem.num_tangent();
@@ -304,6 +309,7 @@ StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const 
     Eigen::MatrixXd g;
     return problem.VisitJacobian(false, [&](const CalibrationProblem::Block* b, int size, int width,
                                             const int* cols, const double* values) {
+      if (also) also(b, size, width, cols, values);
       g.setZero(size, n);
       for (int i = 0; i < size; ++i)
         for (int a = 0; a < width; ++a) g(i, cols[a]) = values[i * width + a];
@@ -409,7 +415,7 @@ StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& 
     if (num_total > 0) decompose();
   }
   while (obs.rank < n && s(obs.rank) > options.null_tolerance * reference) ++obs.rank;
-  SetIndices(g, &obs);
+  if (!options.rank_only) SetIndices(g, &obs);
 
   // Null directions back to the problem's tangent coordinates (p = p_c -
   // R c: dp = dp_c + 2 [R c]_x d), then orthonormal in the physical metric.
@@ -427,7 +433,7 @@ StatusOr<Observability> AnalyzeRows(CalibrationProblem& problem, const Session& 
   obs.determined.assign(n, true);
   for (int i = 0; i < n && num_null > 0; ++i)
     obs.determined[i] = null_phys.row(i).norm() <= kInvolved;
-  obs.unobservable = Describe(null_phys, problem, session, obs, used, x);
+  if (!options.rank_only) obs.unobservable = Describe(null_phys, problem, session, obs, used, x);
   return obs;
 }
 

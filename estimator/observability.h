@@ -32,6 +32,10 @@ struct ObservabilityOptions {
   // the same singular values and right singular vectors to rounding): a
   // session of 100,000 located TCPs no longer holds five dense copies.
   int max_dense_rows = 4096;
+  // Only the rank, the null space and `determined`: no indices and no words,
+  // for a stage that only asks whether an unknown is determined (another SVD
+  // of the Jacobian, and the motion analysis where one is not).
+  bool rank_only = false;
 
   Status Check() const {
     return OptionCheck("ObservabilityOptions")
@@ -76,9 +80,12 @@ struct Observability {
 // noisy estimate the prediction differs from m_j by the residual, which would
 // otherwise act as a lever arm of its own (a pivot's rotation would look
 // determined by its tip residuals). Edges get the same treatment through the
-// located TCP of their observation. Priors enter as they are.
-StatusOr<Observability> AnalyzeObservability(CalibrationProblem& problem, const Session& session,
-                                             const ObservabilityOptions& options = {});
+// located TCP of their observation. Priors enter as they are. `also`, where
+// given, gets every block's rows as CalibrationProblem::VisitJacobian(false,
+// ...) hands them (InformationSum: one evaluation of the Jacobian for both).
+StatusOr<Observability> AnalyzeObservability(
+    CalibrationProblem& problem, const Session& session, const ObservabilityOptions& options = {},
+    const CalibrationProblem::JacobianVisitor& also = nullptr);
 
 // The determined directions whose 1-sigma in `covariance` (mm and full
 // angles in problem.labels() order, as ParameterCovariance) exceeds

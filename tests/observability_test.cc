@@ -279,5 +279,43 @@ TEST(ObservabilityTest, ReducedRowsGiveTheSameAnalysisAsAllRows) {
   }
 }
 
+// DecideEdgeLag's analysis (rank_only) and the final one's (the information
+// summed from the same evaluation): the same rank, null space and
+// determined coordinates as the full analysis, and the very information of
+// Information().
+TEST(ObservabilityTest, RankOnlyAndTheSharedInformationMatchTheFullAnalysis) {
+  Session one_axis = Skeleton(0.01);
+  AddTranslations(&one_axis, kDown);
+  for (double angle : {20.0, -25.0, 40.0})
+    Add(&one_axis, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  Session two_axes = one_axis;
+  for (double angle : {15.0, -30.0})
+    Add(&two_axes, AxisAngle({1, 0, 0}, angle) * kDown, {2, 4, 41});
+  for (const Session* s : {&one_axis, &two_axes}) {
+    CalibrationProblem problem(*s, Truth(*s), ProblemOptions::WithNoiseOf(*s));
+    const StatusOr<Observability> all = AnalyzeObservability(problem, *s);
+    ObservabilityOptions rank_only;
+    rank_only.rank_only = true;
+    InformationSum sum(problem.num_tangent());
+    const StatusOr<Observability> r = AnalyzeObservability(
+        problem, *s, rank_only,
+        [&sum](const CalibrationProblem::Block*, int size, int width, const int* cols,
+               const double* values) { sum.Add(size, width, cols, values); });
+    ASSERT_TRUE(all.ok() && r.ok());
+    EXPECT_EQ(r->rank, all->rank);
+    EXPECT_EQ(r->determined, all->determined);
+    EXPECT_EQ(r->null_space, all->null_space);
+    EXPECT_TRUE(r->unobservable.empty());
+    EXPECT_EQ(all->unobservable.empty(), all->complete());
+    EXPECT_EQ(r->scaled_singular_values.size(), 0);
+    int num_residuals = 0;
+    const StatusOr<Eigen::MatrixXd> information = problem.Information(&num_residuals);
+    StatusOr<Eigen::MatrixXd> summed = sum.Take();
+    ASSERT_TRUE(information.ok() && summed.ok());
+    EXPECT_EQ(*summed, *information);
+    EXPECT_EQ(sum.num_rows(), num_residuals);
+  }
+}
+
 }  // namespace
 }  // namespace beamcal
