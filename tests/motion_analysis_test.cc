@@ -66,6 +66,25 @@ TEST_F(MotionAnalysisTest, FullCircleBeyond180Degrees) {
   EXPECT_EQ(arc.family, 0);
 }
 
+// A pose same_orientation_deg from the first (a repeat or a distinct
+// orientation only by round-off) and the arc's ends at equal angles from its
+// middle: decisions the arc search's fast rotations leave to LogSO3's. The
+// arc is the same either way.
+TEST_F(MotionAnalysisTest, DecisionsAtTheToleranceKeepTheArc) {
+  const Eigen::Vector3d p(600, 100, 700);
+  const MotionOptions options;
+  for (double deg : {0.0, options.same_orientation_deg, 10.0, 20.0, -10.0})
+    Add(p, RotZ(deg * kDegToRad));
+  const MotionSummary m = AnalyzeMotions(session_, options);
+  const ToolMotions& t = m.tools.front();
+  ASSERT_EQ(t.arcs.size(), 1u);
+  const Arc& arc = t.arcs.front();
+  EXPECT_THAT(arc.observations, ElementsAre(4, 0, 1, 2, 3));
+  EXPECT_NEAR(arc.span_deg, 30.0, 1e-9);
+  EXPECT_NEAR(arc.angles_deg[2], 10.0 + options.same_orientation_deg, 1e-9);
+  EXPECT_THAT(arc.axis_in_base, VectorNear(Eigen::Vector3d::UnitZ(), 1e-12));
+}
+
 TEST_F(MotionAnalysisTest, UnrelatedPoseAtTheArcPositionDoesNotHideTheArc) {
   // A pose tilted about x_B at the arc's flange position, seen first: the arc
   // about z_B is still found, without it.
