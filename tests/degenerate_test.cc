@@ -383,5 +383,33 @@ TEST(DegenerateTest, InformationFailsRatherThanAbortsOnOverflow) {
   EXPECT_EQ(information.status().code(), StatusCode::kNotConverged);
 }
 
+// The joint estimate's final analysis sums J^T J as the observability's
+// evaluation hands it the rows (InformationSum): by hand, rows [1 0 2] and
+// [3 0 4] in columns 0 and 2, and [0 5 0] in column 1; a row that does not
+// evaluate to a finite number fails as Information() does.
+TEST(DegenerateTest, InformationSumIsJacobianTransposeJacobianOrFails) {
+  InformationSum sum(3);
+  const int two_cols[] = {0, 2};
+  const double two_rows[] = {1, 2, 3, 4};
+  sum.Add(2, 2, two_cols, two_rows);
+  const int one_col[] = {1};
+  const double one_row[] = {5};
+  sum.Add(1, 1, one_col, one_row);
+  EXPECT_EQ(sum.num_rows(), 3);
+  StatusOr<Eigen::MatrixXd> information = sum.Take();
+  ASSERT_TRUE(information.ok());
+  Eigen::Matrix3d expected;
+  expected << 10, 0, 14, 0, 25, 0, 14, 0, 20;
+  EXPECT_EQ(*information, expected);
+
+  InformationSum overflowing(1);
+  const int first_col[] = {0};
+  const double huge[] = {1e300};  // Its square overflows.
+  overflowing.Add(1, 1, first_col, huge);
+  const StatusOr<Eigen::MatrixXd> failed = overflowing.Take();
+  ASSERT_FALSE(failed.ok());
+  EXPECT_EQ(failed.status().code(), StatusCode::kNotConverged);
+}
+
 }  // namespace
 }  // namespace beamcal
