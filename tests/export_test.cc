@@ -123,7 +123,8 @@ TEST(ControllerExportTest, HandComputedFrames) {
   EXPECT_NEAR(ur[0], 1.0, 1e-15);  // 1000 mm.
   EXPECT_NEAR(ur[5], M_PI / 2, 1e-15);
   // A quaternion with w < 0 is written as its negative (the same rotation).
-  const AbbFrame flipped = ToAbb(Pose(Eigen::Quaterniond(-0.5, 0.5, -0.5, 0.5), Eigen::Vector3d()));
+  const AbbFrame flipped =
+      ToAbb(Pose(Eigen::Quaterniond(-0.5, 0.5, -0.5, 0.5), Eigen::Vector3d::Zero()));
   EXPECT_EQ(flipped.rot, (std::array<double, 4>{0.5, -0.5, 0.5, -0.5}));
 }
 

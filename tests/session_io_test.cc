@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <optional>
 #include <sstream>
 
 #include "core/json_reader.h"
@@ -193,8 +194,10 @@ Session FullSession() {
     if (i >= 1) o.axes = SensorAxes{1.0 * i, -2.0, 40.5, 15.0};
     if (i == 1) o.robot = RobotNoise{0.0, 1.0 / 3.0};
     if (i >= 2) {
-      o.edges.push_back(Edge{2, true, SensorAxes{2.7, -2.0, 40.5, 15.0}, ScanAxis::kY});
-      o.edges.push_back(Edge{0, false, SensorAxes{3.6, -2.0, 40.5, 15.0}, ScanAxis::kUnknown});
+      o.edges.push_back(Edge{2, true, SensorAxes{2.7, -2.0, 40.5, 15.0}, ScanAxis::kY, std::nullopt,
+                             std::nullopt});
+      o.edges.push_back(Edge{0, false, SensorAxes{3.6, -2.0, 40.5, 15.0}, ScanAxis::kUnknown,
+                             std::nullopt, std::nullopt});
     }
     s.observations.push_back(o);
   }
