@@ -71,6 +71,15 @@ void AddTranslations(Session* s, const Eigen::Matrix3d& rotation) {
     Add(s, rotation, d);
 }
 
+// The translations and three rotations about z of {B}: one rotation axis.
+Session OneAxisSession() {
+  Session s = Skeleton(0.01);
+  AddTranslations(&s, kDown);
+  for (double angle : {20.0, -25.0, 40.0})
+    Add(&s, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  return s;
+}
+
 TEST(ObservabilityTest, PureTranslationsLeaveToolAndSensorPositionTogether) {
   Session s = Skeleton(0.01);
   AddTranslations(&s, kDown);
@@ -246,10 +255,7 @@ TEST(ObservabilityTest, ZeroColumnNullSpaceReproducerRunsClean) {
 // the rows: the same rank, null space and indices as with every row held, to
 // rounding (1e-9 relative: R^T R = J^T J to about 1e-15 of its norm here).
 TEST(ObservabilityTest, ReducedRowsGiveTheSameAnalysisAsAllRows) {
-  Session one_axis = Skeleton(0.01);
-  AddTranslations(&one_axis, kDown);
-  for (double angle : {20.0, -25.0, 40.0})
-    Add(&one_axis, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  Session one_axis = OneAxisSession();
   Session with_prior = one_axis;
   with_prior.priors.sensor_height = HeightPrior{kSensor.translation.z(), 0.02};
   Session pivot = Skeleton(0.01);
@@ -284,10 +290,7 @@ TEST(ObservabilityTest, ReducedRowsGiveTheSameAnalysisAsAllRows) {
 // determined coordinates as the full analysis, and the very information of
 // Information().
 TEST(ObservabilityTest, RankOnlyAndTheSharedInformationMatchTheFullAnalysis) {
-  Session one_axis = Skeleton(0.01);
-  AddTranslations(&one_axis, kDown);
-  for (double angle : {20.0, -25.0, 40.0})
-    Add(&one_axis, AxisAngle({0, 0, 1}, angle) * kDown, {5, -3, 45});
+  Session one_axis = OneAxisSession();
   Session two_axes = one_axis;
   for (double angle : {15.0, -30.0})
     Add(&two_axes, AxisAngle({1, 0, 0}, angle) * kDown, {2, 4, 41});
