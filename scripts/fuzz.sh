@@ -20,6 +20,11 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 seconds=${1:-30}
 timeout=${FUZZ_TIMEOUT_S:-10}
 build_tests=${FUZZ_BUILD_TESTS:-OFF}
+jobs=${FUZZ_JOBS:-$(nproc)}
+[[ $jobs =~ ^[1-9][0-9]*$ ]] || {
+  echo "fuzz: FUZZ_JOBS must be a positive whole number, not '$jobs'" >&2
+  exit 2
+}
 shift || true
 targets=("$@")
 [[ ${#targets[@]} -gt 0 ]] ||
@@ -50,7 +55,6 @@ fuzz_one() {
 # The targets run FUZZ_JOBS at a time (default: one per core), each on a
 # core of its own for its `seconds`: the same fuzzing as one after another,
 # in a fraction of the wall time.
-jobs=${FUZZ_JOBS:-$(nproc)}
 running=0
 for target in "${targets[@]}"; do
   echo "fuzz: $target for ${seconds} s"
