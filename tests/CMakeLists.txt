@@ -17,8 +17,9 @@ foreach(source ${test_sources})
   # The tests' own code runs little of the arithmetic (the libraries keep
   # -O3): -O1 compiles it 25-30% faster. Under the sanitizers (clang, ASan +
   # UBSan) -O0: a test's compile takes a half to a third of -O1's
-  # (joint_estimator_test 20.3 -> 10.6 s, run_test 15.9 -> 5.4 s of CPU), and
-  # ASan finds the same errors. IEEE arithmetic without contraction
+  # (joint_estimator_test 20.3 -> 10.6 s, run_test 15.9 -> 5.4 s of CPU); in
+  # all the test programs' sanitized build took 309 -> 210 s and their run
+  # 253 -> 285-313 s (docs/BENCHMARKS.md, CI). IEEE arithmetic without contraction
   # (-std=c++17) gives the same numbers at every level.
   set(test_optimization $<IF:$<BOOL:${sanitized}>,-O0,-O1>)
   target_compile_options(${name} PRIVATE
