@@ -263,8 +263,13 @@ std::vector<std::vector<int>> GroupByOrientation(const Session& session,
 // position as the arc's reference (real arcs have tens of points).
 constexpr size_t kMaxArcReferences = 256;
 
+// Axes (of either sign) within the angle whose cosine is `cos_tol`.
+bool SameAxisCos(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double cos_tol) {
+  return std::abs(a.dot(b)) >= cos_tol;
+}
+
 bool SameAxis(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tol_deg) {
-  return std::abs(a.dot(b)) >= std::cos(tol_deg * kDegToRad);
+  return SameAxisCos(a, b, std::cos(tol_deg * kDegToRad));
 }
 
 // Fast rotations differ from LogSO3's by round-off, far below this (in
@@ -585,7 +590,7 @@ void AnalyzeRotations(const Session& session, const MotionOptions& options,
           return std::array<Eigen::Vector3d, 2>{axes[g], -axes[g]};
         },
         [&](int, const Eigen::Vector3d& a, int b) {
-          return std::abs(a.dot(axes[b])) >= cos_same_axis;  // SameAxis.
+          return SameAxisCos(a, axes[b], cos_same_axis);
         });
     for (const auto& group : axis_groups) {
       m.rotation_axes.push_back(axes[group.front()]);
